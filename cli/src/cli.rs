@@ -1,0 +1,34 @@
+use clap::{Parser, Subcommand};
+
+/// rlshap: drive the LongiControl vehicle with a trained RL policy and explain every action
+/// with SHAP values.
+#[derive(Debug, Parser)]
+#[command(name = "rlshap", version, about, long_about = None)]
+pub struct Args {
+    /// More log output (-v info, -vv debug); RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the simulator open loop with given actions and write the trajectory as CSV.
+    Rollout(crate::commands::rollout::RolloutArgs),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_rollout_and_rejects_unknown_flags() {
+        assert!(Args::try_parse_from(["rlshap", "rollout", "--preset", "paper", "--constant", "0.5"]).is_ok());
+        assert!(Args::try_parse_from(["rlshap", "rollout", "--preset", "paper", "--bogus"]).is_err());
+        // Track sources are exclusive.
+        assert!(Args::try_parse_from(["rlshap", "rollout", "--preset", "paper", "--seed", "1", "--constant", "0"]).is_err());
+        // An action source is required.
+        assert!(Args::try_parse_from(["rlshap", "rollout", "--preset", "paper"]).is_err());
+    }
+}

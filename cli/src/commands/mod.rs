@@ -1,0 +1,9 @@
+pub mod rollout;
+
+use crate::cli::Command;
+
+pub fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Rollout(a) => rollout::run(a),
+    }
+}
