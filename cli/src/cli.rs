@@ -24,10 +24,30 @@ mod tests {
 
     #[test]
     fn parses_rollout_and_rejects_unknown_flags() {
-        assert!(Args::try_parse_from(["rlshap", "rollout", "--preset", "paper", "--constant", "0.5"]).is_ok());
-        assert!(Args::try_parse_from(["rlshap", "rollout", "--preset", "paper", "--bogus"]).is_err());
+        assert!(Args::try_parse_from([
+            "rlshap",
+            "rollout",
+            "--preset",
+            "paper",
+            "--constant",
+            "0.5"
+        ])
+        .is_ok());
+        assert!(
+            Args::try_parse_from(["rlshap", "rollout", "--preset", "paper", "--bogus"]).is_err()
+        );
         // Track sources are exclusive.
-        assert!(Args::try_parse_from(["rlshap", "rollout", "--preset", "paper", "--seed", "1", "--constant", "0"]).is_err());
+        assert!(Args::try_parse_from([
+            "rlshap",
+            "rollout",
+            "--preset",
+            "paper",
+            "--seed",
+            "1",
+            "--constant",
+            "0"
+        ])
+        .is_err());
         // An action source is required.
         assert!(Args::try_parse_from(["rlshap", "rollout", "--preset", "paper"]).is_err());
     }

@@ -74,8 +74,14 @@ pub fn read(path: &Path) -> Result<String> {
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename), so a
 /// failed run never leaves a partial file behind.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
@@ -101,7 +107,9 @@ pub fn run(a: RolloutArgs) -> Result<()> {
         Some(path) => write_atomic(path, &csv)?,
         None => {
             use std::io::Write;
-            std::io::stdout().write_all(&csv).context("writing to standard output")?;
+            std::io::stdout()
+                .write_all(&csv)
+                .context("writing to standard output")?;
         }
     }
     let last = r.steps.last();

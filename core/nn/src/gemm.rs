@@ -24,9 +24,24 @@ macro_rules! gemm_impl {
             beta: $t,
             c: &mut [$t],
         ) {
-            assert!(a.len() >= m * k, "gemm: A has {} elements, needs {}", a.len(), m * k);
-            assert!(b.len() >= k * n, "gemm: B has {} elements, needs {}", b.len(), k * n);
-            assert!(c.len() >= m * n, "gemm: C has {} elements, needs {}", c.len(), m * n);
+            assert!(
+                a.len() >= m * k,
+                "gemm: A has {} elements, needs {}",
+                a.len(),
+                m * k
+            );
+            assert!(
+                b.len() >= k * n,
+                "gemm: B has {} elements, needs {}",
+                b.len(),
+                k * n
+            );
+            assert!(
+                c.len() >= m * n,
+                "gemm: C has {} elements, needs {}",
+                c.len(),
+                m * n
+            );
             if m == 0 || n == 0 {
                 return;
             }

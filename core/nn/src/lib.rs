@@ -1,10 +1,12 @@
-//! Dense feed-forward networks in f32 for the DDPG actor and critic, and the actor's forward
-//! pass that the policy and explainer nodes run.
+//! Dense feed-forward networks for the DDPG actor and critic, and the actor's forward pass
+//! that the policy and explainer nodes run; generic over f32 and f64.
 //!
 //! Layout follows PyTorch: a layer holds `weight[out, in]` and `bias[out]` and computes
 //! `y = act(x · weightᵀ + bias)`. Batches are row-major `[rows, features]` slices.
 
 pub mod gemm;
 mod mlp;
+mod scalar;
 
 pub use mlp::{Activation, Layer, Mlp};
+pub use scalar::Scalar;

@@ -1,4 +1,4 @@
-use crate::gemm::sgemm;
+use crate::Scalar;
 use nalgebra::{DMatrix, DVector};
 
 /// Element-wise activation after a dense layer.
@@ -11,41 +11,90 @@ pub enum Activation {
 
 impl Activation {
     #[inline]
-    pub fn apply(self, x: f32) -> f32 {
+    pub fn apply<T: Scalar>(self, x: T) -> T {
         match self {
             Activation::Identity => x,
-            Activation::Relu => x.max(0.0),
+            Activation::Relu => {
+                if x > T::zero() {
+                    x
+                } else {
+                    T::zero()
+                }
+            }
             Activation::Tanh => x.tanh(),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Identity => "identity",
+            Activation::Relu => "relu",
+            Activation::Tanh => "tanh",
         }
     }
 }
 
 /// One dense layer: `y = act(x · weightᵀ + bias)`.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Layer {
-    /// `[out, in]` (PyTorch layout).
-    pub weight: DMatrix<f32>,
+pub struct Layer<T: Scalar = f32> {
+    /// `[out, in]` (PyTorch layout). nalgebra stores it column-major, so the raw storage is
+    /// `weightᵀ` in row-major order, which is what a row-major batch product needs.
+    pub weight: DMatrix<T>,
     /// `[out]`.
-    pub bias: DVector<f32>,
+    pub bias: DVector<T>,
     pub activation: Activation,
 }
 
-impl Layer {
+impl<T: Scalar> Layer<T> {
     pub fn n_in(&self) -> usize {
         self.weight.ncols()
     }
     pub fn n_out(&self) -> usize {
         self.weight.nrows()
     }
+
+    /// `out[rows, n_out] = act(x[rows, n_in] · weightᵀ + bias)`.
+    pub fn forward_into(&self, x: &[T], rows: usize, out: &mut [T]) {
+        let n_out = self.n_out();
+        for r in out.chunks_exact_mut(n_out).take(rows) {
+            r.copy_from_slice(self.bias.as_slice());
+        }
+        T::gemm(
+            rows,
+            n_out,
+            self.n_in(),
+            T::one(),
+            x,
+            false,
+            self.weight.as_slice(),
+            false,
+            T::one(),
+            out,
+        );
+        if self.activation != Activation::Identity {
+            for v in out[..rows * n_out].iter_mut() {
+                *v = self.activation.apply(*v);
+            }
+        }
+    }
+
+    /// The same layer in another precision.
+    pub fn cast<U: Scalar>(&self) -> Layer<U> {
+        Layer {
+            weight: self.weight.map(|x| U::from_f64(x.to_f64())),
+            bias: self.bias.map(|x| U::from_f64(x.to_f64())),
+            activation: self.activation,
+        }
+    }
 }
 
 /// A multi-layer perceptron.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Mlp {
-    pub layers: Vec<Layer>,
+pub struct Mlp<T: Scalar = f32> {
+    pub layers: Vec<Layer<T>>,
 }
 
-impl Mlp {
+impl<T: Scalar> Mlp<T> {
     pub fn n_inputs(&self) -> usize {
         self.layers.first().map_or(0, Layer::n_in)
     }
@@ -55,31 +104,59 @@ impl Mlp {
     }
 
     /// Forward pass of a batch: `x` is row-major `[rows, n_inputs]`, returns row-major
-    /// `[rows, n_outputs]`.
-    pub fn forward_batch(&self, x: &[f32], rows: usize) -> Vec<f32> {
-        debug_assert_eq!(x.len(), rows * self.n_inputs());
+    /// `[rows, n_outputs]`. Allocates; hot loops should keep their own buffers and call
+    /// [`Layer::forward_into`].
+    pub fn forward_batch(&self, x: &[T], rows: usize) -> Vec<T> {
+        assert_eq!(x.len(), rows * self.n_inputs(), "input batch size");
         let mut cur = x.to_vec();
         for layer in &self.layers {
-            let (n_in, n_out) = (layer.n_in(), layer.n_out());
-            let mut next = vec![0.0f32; rows * n_out];
-            for r in 0..rows {
-                next[r * n_out..(r + 1) * n_out].copy_from_slice(layer.bias.as_slice());
-            }
-            // next[rows, out] += cur[rows, in] · Wᵀ. `weight` is column-major [out, in], so its
-            // storage is Wᵀ in row-major order.
-            sgemm(rows, n_out, n_in, 1.0, &cur, false, layer.weight.as_slice(), false, 1.0, &mut next);
-            if layer.activation != Activation::Identity {
-                for v in next.iter_mut() {
-                    *v = layer.activation.apply(*v);
-                }
-            }
+            let mut next = vec![T::zero(); rows * layer.n_out()];
+            layer.forward_into(&cur, rows, &mut next);
             cur = next;
         }
         cur
     }
 
     /// Forward pass of one input.
-    pub fn forward(&self, x: &[f32]) -> Vec<f32> {
+    pub fn forward(&self, x: &[T]) -> Vec<T> {
         self.forward_batch(x, 1)
+    }
+
+    /// The same network in another precision.
+    pub fn cast<U: Scalar>(&self) -> Mlp<U> {
+        Mlp {
+            layers: self.layers.iter().map(Layer::cast).collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn forward_matches_hand_computation() {
+        // 2 -> 2 (relu) -> 1 (tanh)
+        let l1 = Layer {
+            weight: DMatrix::from_row_slice(2, 2, &[1.0, -1.0, 0.5, 2.0]),
+            bias: DVector::from_vec(vec![0.0, -1.0]),
+            activation: Activation::Relu,
+        };
+        let l2 = Layer {
+            weight: DMatrix::from_row_slice(1, 2, &[1.0, 0.25]),
+            bias: DVector::from_vec(vec![0.1]),
+            activation: Activation::Tanh,
+        };
+        let net: Mlp<f64> = Mlp {
+            layers: vec![l1, l2],
+        };
+        let x = [2.0, 1.0, 0.0, 3.0];
+        let y = net.forward_batch(&x, 2);
+        // row 0: h = relu([1, 2]) = [1, 2]; y = tanh(1 + 0.5 + 0.1)
+        assert!((y[0] - 1.6f64.tanh()).abs() < 1e-15);
+        // row 1: h = relu([-3, 5]) = [0, 5]; y = tanh(1.25 + 0.1)
+        assert!((y[1] - 1.35f64.tanh()).abs() < 1e-15);
+        let yf = net.cast::<f32>().forward_batch(&[2.0, 1.0, 0.0, 3.0], 2);
+        assert!((yf[1] as f64 - y[1]).abs() < 1e-6);
     }
 }

@@ -15,7 +15,11 @@ fn run(env: &mut Env, steps: u64) -> f64 {
         let err = obs.raw[2] - obs.raw[0];
         let s = env.step((0.3 * err).clamp(-1.0, 1.0));
         total += s.reward;
-        obs = if s.terminated || s.truncated { env.reset() } else { s.obs };
+        obs = if s.terminated || s.truncated {
+            env.reset()
+        } else {
+            s.obs
+        };
     }
     total
 }

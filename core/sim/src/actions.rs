@@ -11,7 +11,10 @@ pub fn parse_actions(text: &str) -> Result<Vec<f64>, ActionsError> {
         if line.is_empty() {
             continue;
         }
-        let err = |message: String| ActionsError { line: i + 1, message };
+        let err = |message: String| ActionsError {
+            line: i + 1,
+            message,
+        };
         let value: f64 = line
             .parse()
             .map_err(|_| err(format!("'{line}' is not a number")))?;

@@ -303,13 +303,18 @@ mod tests {
 
     #[test]
     fn truncates_at_the_step_limit() {
-        let cfg = EnvConfig { max_episode_steps: 5, ..EnvConfig::default() };
+        let cfg = EnvConfig {
+            max_episode_steps: 5,
+            ..EnvConfig::default()
+        };
         let mut env = Env::fixed(Track::preset("paper").unwrap(), cfg);
         env.reset();
-        let flags: Vec<(bool, bool)> = (0..5).map(|_| {
-            let s = env.step(0.0);
-            (s.terminated, s.truncated)
-        }).collect();
+        let flags: Vec<(bool, bool)> = (0..5)
+            .map(|_| {
+                let s = env.step(0.0);
+                (s.terminated, s.truncated)
+            })
+            .collect();
         assert_eq!(flags[3], (false, false));
         assert_eq!(flags[4], (false, true));
     }

@@ -8,7 +8,10 @@ pub enum TrackError {
     Parse { line: usize, message: String },
     /// The JSON is well formed but describes an invalid track.
     #[error("{}{message}", line.map(|l| format!("line {l}: ")).unwrap_or_default())]
-    Invalid { line: Option<usize>, message: String },
+    Invalid {
+        line: Option<usize>,
+        message: String,
+    },
     /// An unknown preset name.
     #[error("unknown track preset '{0}' (known: original, paper)")]
     UnknownPreset(String),

@@ -66,7 +66,11 @@ impl PowerModel {
         if p.layers.len() != 4 {
             return Err(bad());
         }
-        let l3: Vec<f64> = p.layers[3].w.iter().map(|r| r.first().copied().unwrap_or(f64::NAN)).collect();
+        let l3: Vec<f64> = p.layers[3]
+            .w
+            .iter()
+            .map(|r| r.first().copied().unwrap_or(f64::NAN))
+            .collect();
         if p.layers[3].w.iter().any(|r| r.len() != 1) || p.layers[3].b.len() != 1 {
             return Err(bad());
         }
@@ -125,7 +129,10 @@ mod tests {
         assert!(c.check_points_v_a_power.len() > 50);
         for [v, a, p] in c.check_points_v_a_power {
             let got = m.power_kw(v, a);
-            assert!((got - p).abs() <= 1e-9 * p.abs().max(1.0), "P({v},{a}) = {got}, want {p}");
+            assert!(
+                (got - p).abs() <= 1e-9 * p.abs().max(1.0),
+                "P({v},{a}) = {got}, want {p}"
+            );
         }
         // Idle consumption stated by the spec.
         assert!((m.power_kw(0.0, 0.0) - 0.809).abs() < 1e-3);

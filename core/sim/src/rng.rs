@@ -15,7 +15,9 @@ pub struct Mt19937 {
 
 impl std::fmt::Debug for Mt19937 {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Mt19937").field("idx", &self.idx).finish_non_exhaustive()
+        f.debug_struct("Mt19937")
+            .field("idx", &self.idx)
+            .finish_non_exhaustive()
     }
 }
 
@@ -117,7 +119,8 @@ impl Mt19937 {
 /// dropped, as Python's big-integer conversion does).
 pub fn gym_seed_key(seed: u64) -> Vec<u32> {
     let digest = Sha512::digest(seed.to_string().as_bytes());
-    let word = |k: usize| u32::from_le_bytes([digest[k], digest[k + 1], digest[k + 2], digest[k + 3]]);
+    let word =
+        |k: usize| u32::from_le_bytes([digest[k], digest[k + 1], digest[k + 2], digest[k + 3]]);
     let mut key = vec![word(0), word(4)];
     while key.len() > 1 && key.last() == Some(&0) {
         key.pop();
@@ -180,7 +183,10 @@ mod tests {
         // First outputs of the reference mt19937ar.c with init_by_array({0x123, 0x234, 0x345, 0x456}).
         let mut mt = Mt19937::from_key(&[0x123, 0x234, 0x345, 0x456]);
         let first: Vec<u32> = (0..5).map(|_| mt.next_u32()).collect();
-        assert_eq!(first, vec![1067595299, 955945823, 477289528, 4107218783, 4228976476]);
+        assert_eq!(
+            first,
+            vec![1067595299, 955945823, 477289528, 4107218783, 4228976476]
+        );
     }
 
     #[test]

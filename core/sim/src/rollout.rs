@@ -106,7 +106,12 @@ impl Rollout {
         let s = &self.initial_sensor;
         row.extend(["0".to_string(), f(st.time)]);
         row.extend(std::iter::repeat_n(String::new(), 7));
-        row.extend([f(st.position), f(st.velocity), f(st.acceleration), String::new()]);
+        row.extend([
+            f(st.position),
+            f(st.velocity),
+            f(st.acceleration),
+            String::new(),
+        ]);
         push_sensor(&mut row, s);
         row.extend([String::new(), String::new(), f(st.energy_kwh)]);
         row.extend(std::iter::repeat_n(String::new(), 5));

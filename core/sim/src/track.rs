@@ -31,7 +31,10 @@ impl Track {
     /// A track from signs `(position m, limit m/s)`. Positions must be finite and strictly
     /// increasing with the first at 0 m; limits finite and positive.
     pub fn new(positions_m: Vec<f64>, limits_m_s: Vec<f64>) -> Result<Self, TrackError> {
-        let invalid = |message: String| TrackError::Invalid { line: None, message };
+        let invalid = |message: String| TrackError::Invalid {
+            line: None,
+            message,
+        };
         validate(&positions_m, &limits_m_s).map_err(|(_, m)| invalid(m))?;
         Ok(Self::from_validated(positions_m, limits_m_s))
     }
@@ -141,9 +144,7 @@ impl Track {
             .into_iter()
             .enumerate()
             .map(|(i, p)| {
-                p.ok_or_else(|| {
-                    located(pos_key, i, format!("{pos_key}[{}] is null", i + offset))
-                })
+                p.ok_or_else(|| located(pos_key, i, format!("{pos_key}[{}] is null", i + offset)))
             })
             .collect::<Result<_, _>>()?;
         let lim: Vec<f64> = lim
@@ -312,8 +313,14 @@ mod tests {
         let t = Track::preset("original").unwrap();
         assert_eq!(t.positions(), &[0.0, 250.0, 500.0, 750.0]);
         assert_eq!(t.limits()[0], 13.88888931274414);
-        assert_eq!(Track::preset("paper").unwrap().limits()[1], (120f32 / 3.6f32) as f64);
-        assert!(matches!(Track::preset("x"), Err(TrackError::UnknownPreset(_))));
+        assert_eq!(
+            Track::preset("paper").unwrap().limits()[1],
+            (120f32 / 3.6f32) as f64
+        );
+        assert!(matches!(
+            Track::preset("x"),
+            Err(TrackError::UnknownPreset(_))
+        ));
     }
 
     #[test]
@@ -324,40 +331,72 @@ mod tests {
         assert_eq!(r.future_limits, [20.0, 20.0]); // 200 m is out of range
         assert_eq!(r.future_distances, [100.0, 150.0]);
         let r = t.sense(60.0);
-        assert_eq!((r.future_limits, r.future_distances), ([20.0, 30.0], [40.0, 140.0]));
+        assert_eq!(
+            (r.future_limits, r.future_distances),
+            ([20.0, 30.0], [40.0, 140.0])
+        );
         // Nothing in range: both future limits repeat the current one.
         let r = t.sense(240.0);
-        assert_eq!((r.current_limit, r.future_limits, r.future_distances), (30.0, [30.0, 30.0], [150.0, 150.0]));
+        assert_eq!(
+            (r.current_limit, r.future_limits, r.future_distances),
+            (30.0, [30.0, 30.0], [150.0, 150.0])
+        );
         // One sign in range: limit 2 repeats limit 1, distance 2 is the range.
         let r = t.sense(260.0);
-        assert_eq!((r.future_limits, r.future_distances), ([40.0, 40.0], [140.0, 150.0]));
+        assert_eq!(
+            (r.future_limits, r.future_distances),
+            ([40.0, 40.0], [140.0, 150.0])
+        );
         // None in range at the end.
         let r = t.sense(900.0);
-        assert_eq!((r.current_limit, r.future_limits, r.future_distances), (40.0, [40.0, 40.0], [150.0, 150.0]));
+        assert_eq!(
+            (r.current_limit, r.future_limits, r.future_distances),
+            (40.0, [40.0, 40.0], [150.0, 150.0])
+        );
         // A sign exactly 150 m ahead is visible.
         assert_eq!(t.sense(250.0).future_distances[0], 150.0);
         assert_eq!(t.sense(250.0).future_limits[0], 40.0);
         // Behind the start: the sentinel, and the first sign ahead.
         let r = t.sense(-1.0);
-        assert_eq!((r.current_limit, r.future_limits[0], r.future_distances[0]), (10.0, 10.0, 1.0));
+        assert_eq!(
+            (r.current_limit, r.future_limits[0], r.future_distances[0]),
+            (10.0, 10.0, 1.0)
+        );
     }
 
     #[test]
     fn json_errors_name_the_line() {
         let text = "{\n \"speed_limit_positions_m\": [\n  null,\n  0.0,\n  300.0,\n  200.0\n ],\n \"speed_limits_m_s\": [1, 1, 2, 3]\n}";
         let e = Track::from_json_str(text).unwrap_err();
-        assert_eq!(e.to_string(), "line 6: positions must be strictly increasing: 200 m follows 300 m");
-        let e = Track::from_json_str("{\"speed_limit_positions_m\": [5.0], \"speed_limits_m_s\": [1]}").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "line 6: positions must be strictly increasing: 200 m follows 300 m"
+        );
+        let e =
+            Track::from_json_str("{\"speed_limit_positions_m\": [5.0], \"speed_limits_m_s\": [1]}")
+                .unwrap_err();
         assert!(e.to_string().contains("first sign must be at 0 m"), "{e}");
-        let e = Track::from_json_str("{\"speed_limit_positions_m\": [0.0, 10],\n\"speed_limits_m_s\": [1, -2]}").unwrap_err();
-        assert_eq!(e.to_string(), "line 2: speed limit -2 must be a positive finite number");
-        let e = Track::from_json_str("{\"speed_limit_positions_m\": [0.0],\n\"speed_limits_m_s\": [0]}").unwrap_err();
+        let e = Track::from_json_str(
+            "{\"speed_limit_positions_m\": [0.0, 10],\n\"speed_limits_m_s\": [1, -2]}",
+        )
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "line 2: speed limit -2 must be a positive finite number"
+        );
+        let e = Track::from_json_str(
+            "{\"speed_limit_positions_m\": [0.0],\n\"speed_limits_m_s\": [0]}",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("positive"));
         let e = Track::from_json_str("{\"speed_limit_positions_m\": [0.0,\n").unwrap_err();
         assert!(matches!(e, TrackError::Parse { line: 2, .. }), "{e:?}");
         let e = Track::from_json_str("{\"speed_limits_m_s\": [1]}").unwrap_err();
         assert!(e.to_string().contains("speed_limit_positions_m"));
-        let e = Track::from_json_str("{\"speed_limit_positions_m\": [0, 1], \"speed_limits_m_s\": [1]}").unwrap_err();
+        let e = Track::from_json_str(
+            "{\"speed_limit_positions_m\": [0, 1], \"speed_limits_m_s\": [1]}",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("same length"));
     }
 
