@@ -81,8 +81,8 @@ impl<T: Scalar> Layer<T> {
     /// The same layer in another precision.
     pub fn cast<U: Scalar>(&self) -> Layer<U> {
         Layer {
-            weight: self.weight.map(|x| U::from_f64(x.to_f64())),
-            bias: self.bias.map(|x| U::from_f64(x.to_f64())),
+            weight: self.weight.map(|x| U::from_f64_lossy(x.to_f64())),
+            bias: self.bias.map(|x| U::from_f64_lossy(x.to_f64())),
             activation: self.activation,
         }
     }

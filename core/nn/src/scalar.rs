@@ -17,7 +17,7 @@ pub trait Scalar: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
         beta: Self,
         c: &mut [Self],
     );
-    fn from_f64(x: f64) -> Self;
+    fn from_f64_lossy(x: f64) -> Self;
     fn to_f64(self) -> f64;
 }
 
@@ -38,7 +38,7 @@ impl Scalar for f32 {
         sgemm(m, n, k, alpha, a, ta, b, tb, beta, c)
     }
     #[inline]
-    fn from_f64(x: f64) -> f32 {
+    fn from_f64_lossy(x: f64) -> f32 {
         x as f32
     }
     #[inline]
@@ -64,7 +64,7 @@ impl Scalar for f64 {
         dgemm(m, n, k, alpha, a, ta, b, tb, beta, c)
     }
     #[inline]
-    fn from_f64(x: f64) -> f64 {
+    fn from_f64_lossy(x: f64) -> f64 {
         x
     }
     #[inline]
