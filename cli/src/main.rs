@@ -3,6 +3,7 @@
 mod cli;
 mod commands;
 mod error;
+mod io;
 
 use clap::Parser;
 use std::process::ExitCode;
