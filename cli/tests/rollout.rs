@@ -1,5 +1,7 @@
 //! `rlshap rollout` end to end: the binary on real files, good and bad.
 
+#![allow(clippy::unwrap_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

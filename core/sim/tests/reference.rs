@@ -2,6 +2,8 @@
 //! the original gym_longicontrol runs) through the same code path as `rlshap rollout`
 //! (`rollout` + `Rollout::write_csv`) and compares every column.
 
+#![allow(clippy::unwrap_used)]
+
 use rlshap_sim::{rollout, Env, EnvConfig, Track, TrackRng, CSV_COLUMNS};
 use std::path::PathBuf;
 
