@@ -1,0 +1,416 @@
+//! The function being explained and the interventional coalition game built on it:
+//! `v(S) = E_b[f(x_S, b_rest)] = Σ_k w_k f(x_S, b_k,rest)`.
+
+use crate::background::check_finite;
+use crate::{BackgroundSet, ShapError};
+use rayon::prelude::*;
+use rlshap_nn::{Mlp, Scalar};
+
+/// A scalar function `f: R^M → R`, the thing explained (for the actor: its action after tanh).
+pub trait Model: Sync {
+    fn n_inputs(&self) -> usize;
+    /// Evaluates `rows` inputs (row-major `[rows, n_inputs]`) into `out[..rows]`.
+    fn eval_batch(&self, x: &[f64], rows: usize, out: &mut [f64]);
+}
+
+/// Output 0 of a network, computed in the network's precision `T`.
+impl<T: Scalar> Model for Mlp<T> {
+    fn n_inputs(&self) -> usize {
+        Mlp::n_inputs(self)
+    }
+    fn eval_batch(&self, x: &[f64], rows: usize, out: &mut [f64]) {
+        let xt: Vec<T> = x.iter().map(|&v| T::from_f64_lossy(v)).collect();
+        let y = self.forward_batch(&xt, rows);
+        let n_out = self.n_outputs().max(1);
+        for (o, r) in out.iter_mut().zip(y.chunks_exact(n_out)) {
+            *o = r[0].to_f64();
+        }
+    }
+}
+
+/// A plain Rust function of `n` inputs as a [`Model`].
+pub struct FnModel<F> {
+    n: usize,
+    f: F,
+}
+
+impl<F: Fn(&[f64]) -> f64 + Sync> FnModel<F> {
+    pub fn new(n: usize, f: F) -> Self {
+        FnModel { n, f }
+    }
+}
+
+impl<F: Fn(&[f64]) -> f64 + Sync> Model for FnModel<F> {
+    fn n_inputs(&self) -> usize {
+        self.n
+    }
+    fn eval_batch(&self, x: &[f64], rows: usize, out: &mut [f64]) {
+        for (o, r) in out.iter_mut().zip(x.chunks_exact(self.n)).take(rows) {
+            *o = (self.f)(r);
+        }
+    }
+}
+
+/// The interventional game of one model and one background set, evaluated for a state `x`.
+///
+/// Coalitions are bit masks over a list of *active* features (`features[j]` is the feature of
+/// bit `j`); features outside the list take the background's values (which, by construction
+/// of the list, equal `x`'s).
+pub trait Game: Sync {
+    /// Number of model inputs M.
+    fn n_features(&self) -> usize;
+    fn background(&self) -> &BackgroundSet;
+    /// `v(N) = f(x)`.
+    fn value_full(&self, x: &[f64]) -> f64;
+    /// `v(∅) = Σ_k w_k f(b_k)`, the base value φ0.
+    fn value_empty(&self) -> f64;
+    /// `v(S)` for every mask; `parallel` spreads blocks of rows over the rayon pool.
+    fn values(&self, x: &[f64], features: &[usize], masks: &[u64], parallel: bool) -> Vec<f64>;
+}
+
+/// Default number of (coalition, background row) rows pushed through the network at once:
+/// a 128×256 f32 activation block (128 KiB) plus a 256×256 weight matrix stay in L2.
+pub const DEFAULT_BLOCK_ROWS: usize = 128;
+
+/// Checks that `net` is a usable scalar network: layers chain, one output, finite parameters.
+pub fn check_mlp<T: Scalar>(net: &Mlp<T>) -> Result<(), ShapError> {
+    let bad = |m: String| Err(ShapError::BadNetwork(m));
+    if net.layers.is_empty() {
+        return bad("has no layers".into());
+    }
+    for (l, pair) in net.layers.windows(2).enumerate() {
+        if pair[0].n_out() != pair[1].n_in() {
+            return bad(format!(
+                "layer {l} has {} outputs but layer {} takes {} inputs",
+                pair[0].n_out(),
+                l + 1,
+                pair[1].n_in()
+            ));
+        }
+    }
+    for (l, layer) in net.layers.iter().enumerate() {
+        if layer.bias.len() != layer.n_out() {
+            return bad(format!("layer {l}: bias length differs from its outputs"));
+        }
+        let finite = layer
+            .weight
+            .iter()
+            .chain(layer.bias.iter())
+            .all(|v| v.to_f64().is_finite());
+        if !finite {
+            return bad(format!("layer {l} has a NaN or infinite parameter"));
+        }
+    }
+    if net.n_outputs() != 1 {
+        return bad(format!(
+            "has {} outputs; SHAP explains one scalar output",
+            net.n_outputs()
+        ));
+    }
+    if net.n_inputs() == 0 {
+        return bad("takes no inputs".into());
+    }
+    Ok(())
+}
+
+/// Checks a state against the model's input count.
+pub(crate) fn check_state(x: &[f64], n_features: usize) -> Result<(), ShapError> {
+    if x.len() != n_features {
+        return Err(ShapError::FeatureCount {
+            what: "the state",
+            got: x.len(),
+            want: n_features,
+        });
+    }
+    check_finite("state", x, n_features)
+}
+
+pub(crate) fn check_background(bg: &BackgroundSet, n_inputs: usize) -> Result<(), ShapError> {
+    if bg.n_features() != n_inputs {
+        return Err(ShapError::FeatureCount {
+            what: "the background",
+            got: bg.n_features(),
+            want: n_inputs,
+        });
+    }
+    Ok(())
+}
+
+/// Runs `eval` over the rows `(mask m, background row k)`, index `m·K + k`, in blocks of
+/// `block_rows`, and returns `v[m] = Σ_k w_k out(m, k)`. The per-block partial sums are added in
+/// block order, so the serial and the parallel result are bit-identical.
+pub(crate) fn accumulate<S, I, E>(
+    n_masks: usize,
+    weights: &[f64],
+    block_rows: usize,
+    parallel: bool,
+    init: I,
+    eval: E,
+) -> Vec<f64>
+where
+    S: Send,
+    I: Fn() -> S + Sync,
+    E: Fn(&mut S, usize, usize, &mut [f64]) + Sync,
+{
+    let k = weights.len();
+    let total = n_masks * k;
+    let block_rows = block_rows.max(1);
+    let n_blocks = total.div_ceil(block_rows);
+    let block = |scratch: &mut (S, Vec<f64>), b: usize| -> (usize, Vec<f64>) {
+        let r0 = b * block_rows;
+        let r1 = total.min(r0 + block_rows);
+        let (s, out) = scratch;
+        out.resize(block_rows, 0.0);
+        eval(s, r0, r1, &mut out[..r1 - r0]);
+        let m0 = r0 / k;
+        let mut part = vec![0.0; (r1 - 1) / k - m0 + 1];
+        for (r, o) in (r0..r1).zip(out.iter()) {
+            part[r / k - m0] += weights[r % k] * o;
+        }
+        (m0, part)
+    };
+    let parts: Vec<(usize, Vec<f64>)> = if parallel {
+        (0..n_blocks)
+            .into_par_iter()
+            .map_init(|| (init(), Vec::new()), block)
+            .collect()
+    } else {
+        let mut scratch = (init(), Vec::new());
+        (0..n_blocks).map(|b| block(&mut scratch, b)).collect()
+    };
+    let mut v = vec![0.0; n_masks];
+    for (m0, part) in parts {
+        for (j, p) in part.into_iter().enumerate() {
+            v[m0 + j] += p;
+        }
+    }
+    v
+}
+
+/// The game of a dense network, with the first layer precomputed: for background row `k`,
+/// `z1(S, k) = z1(b_k) + Σ_{i∈S} (x_i − b_ki)·W1[:, i]`, so a coalition row costs |S| column
+/// updates instead of a product; layers 2.. run on blocks of rows with [`Scalar::gemm`].
+#[derive(Debug, Clone)]
+pub struct MlpGame<T: Scalar> {
+    net: Mlp<T>,
+    bg: BackgroundSet,
+    /// The background in `T`, `[K, M]`.
+    bg_t: Vec<T>,
+    /// First-layer pre-activation of every background row, `[K, H1]`.
+    z1_bg: Vec<T>,
+    f_bg: Vec<f64>,
+    v_empty: f64,
+    block_rows: usize,
+}
+
+impl<T: Scalar> MlpGame<T> {
+    pub fn new(net: &Mlp<T>, bg: &BackgroundSet) -> Result<Self, ShapError> {
+        check_mlp(net)?;
+        check_background(bg, net.n_inputs())?;
+        let m = net.n_inputs();
+        let k = bg.len();
+        let l1 = &net.layers[0];
+        let h1 = l1.n_out();
+        let bg_t: Vec<T> = bg.rows().iter().map(|&v| T::from_f64_lossy(v)).collect();
+        let mut z1_bg = vec![T::zero(); k * h1];
+        for r in z1_bg.chunks_exact_mut(h1) {
+            r.copy_from_slice(l1.bias.as_slice());
+        }
+        T::gemm(
+            k,
+            h1,
+            m,
+            T::one(),
+            &bg_t,
+            false,
+            l1.weight.as_slice(),
+            false,
+            T::one(),
+            &mut z1_bg,
+        );
+        let f_bg: Vec<f64> = net.forward_batch(&bg_t, k).iter().map(|v| v.to_f64()).collect();
+        let v_empty = f_bg.iter().zip(bg.weights()).map(|(f, w)| f * w).sum();
+        Ok(MlpGame {
+            net: net.clone(),
+            bg: bg.clone(),
+            bg_t,
+            z1_bg,
+            f_bg,
+            v_empty,
+            block_rows: DEFAULT_BLOCK_ROWS,
+        })
+    }
+
+    /// Rows per block pushed through layers 2.. (≥ 1).
+    pub fn with_block_rows(mut self, rows: usize) -> Self {
+        self.block_rows = rows.max(1);
+        self
+    }
+
+    pub fn block_rows(&self) -> usize {
+        self.block_rows
+    }
+
+    pub fn net(&self) -> &Mlp<T> {
+        &self.net
+    }
+
+    /// `f(b_k)` of every background row.
+    pub fn background_outputs(&self) -> &[f64] {
+        &self.f_bg
+    }
+
+    fn widest(&self) -> usize {
+        self.net.layers.iter().map(|l| l.n_out()).max().unwrap_or(1)
+    }
+
+    /// Evaluates rows `r0..r1` (row `r` = mask `r / K`, background row `r % K`).
+    #[allow(clippy::too_many_arguments)]
+    fn eval_rows(
+        &self,
+        xt: &[T],
+        features: &[usize],
+        masks: &[u64],
+        bufs: &mut (Vec<T>, Vec<T>),
+        r0: usize,
+        r1: usize,
+        out: &mut [f64],
+    ) {
+        let k = self.bg.len();
+        let m = self.net.n_inputs();
+        let l1 = &self.net.layers[0];
+        let h1 = l1.n_out();
+        let w1 = l1.weight.as_slice();
+        let rows = r1 - r0;
+        let (cur, next) = bufs;
+        for (r, z) in (r0..r1).zip(cur.chunks_exact_mut(h1)) {
+            let (mi, kb) = (r / k, r % k);
+            z.copy_from_slice(&self.z1_bg[kb * h1..(kb + 1) * h1]);
+            let b = &self.bg_t[kb * m..(kb + 1) * m];
+            let mut bits = masks[mi];
+            while bits != 0 {
+                let i = features[bits.trailing_zeros() as usize];
+                bits &= bits - 1;
+                let d = xt[i] - b[i];
+                if d != T::zero() {
+                    for (zj, wj) in z.iter_mut().zip(&w1[i * h1..(i + 1) * h1]) {
+                        *zj += d * *wj;
+                    }
+                }
+            }
+        }
+        if l1.activation != rlshap_nn::Activation::Identity {
+            for v in cur[..rows * h1].iter_mut() {
+                *v = l1.activation.apply(*v);
+            }
+        }
+        for layer in &self.net.layers[1..] {
+            layer.forward_into(cur, rows, next);
+            std::mem::swap(cur, next);
+        }
+        for (o, v) in out.iter_mut().zip(cur.iter()) {
+            *o = v.to_f64();
+        }
+    }
+}
+
+impl<T: Scalar> Game for MlpGame<T> {
+    fn n_features(&self) -> usize {
+        self.net.n_inputs()
+    }
+    fn background(&self) -> &BackgroundSet {
+        &self.bg
+    }
+    fn value_full(&self, x: &[f64]) -> f64 {
+        let xt: Vec<T> = x.iter().map(|&v| T::from_f64_lossy(v)).collect();
+        self.net.forward(&xt)[0].to_f64()
+    }
+    fn value_empty(&self) -> f64 {
+        self.v_empty
+    }
+    fn values(&self, x: &[f64], features: &[usize], masks: &[u64], parallel: bool) -> Vec<f64> {
+        let xt: Vec<T> = x.iter().map(|&v| T::from_f64_lossy(v)).collect();
+        let width = self.widest() * self.block_rows;
+        accumulate(
+            masks.len(),
+            self.bg.weights(),
+            self.block_rows,
+            parallel,
+            || (vec![T::zero(); width], vec![T::zero(); width]),
+            |bufs, r0, r1, out| self.eval_rows(&xt, features, masks, bufs, r0, r1, out),
+        )
+    }
+}
+
+/// The game of any [`Model`]: builds the hybrid rows `(x_S, b_rest)` and evaluates them in
+/// blocks.
+pub struct ModelGame<M: Model> {
+    model: M,
+    bg: BackgroundSet,
+    v_empty: f64,
+    block_rows: usize,
+}
+
+impl<M: Model> ModelGame<M> {
+    pub fn new(model: M, bg: &BackgroundSet) -> Result<Self, ShapError> {
+        if model.n_inputs() == 0 {
+            return Err(ShapError::BadNetwork("takes no inputs".into()));
+        }
+        check_background(bg, model.n_inputs())?;
+        let mut f_bg = vec![0.0; bg.len()];
+        model.eval_batch(bg.rows(), bg.len(), &mut f_bg);
+        let v_empty = f_bg.iter().zip(bg.weights()).map(|(f, w)| f * w).sum();
+        Ok(ModelGame {
+            model,
+            bg: bg.clone(),
+            v_empty,
+            block_rows: DEFAULT_BLOCK_ROWS,
+        })
+    }
+
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+}
+
+impl<M: Model> Game for ModelGame<M> {
+    fn n_features(&self) -> usize {
+        self.model.n_inputs()
+    }
+    fn background(&self) -> &BackgroundSet {
+        &self.bg
+    }
+    fn value_full(&self, x: &[f64]) -> f64 {
+        let mut out = [0.0];
+        self.model.eval_batch(x, 1, &mut out);
+        out[0]
+    }
+    fn value_empty(&self) -> f64 {
+        self.v_empty
+    }
+    fn values(&self, x: &[f64], features: &[usize], masks: &[u64], parallel: bool) -> Vec<f64> {
+        let m = self.model.n_inputs();
+        let k = self.bg.len();
+        let br = self.block_rows;
+        accumulate(
+            masks.len(),
+            self.bg.weights(),
+            br,
+            parallel,
+            || vec![0.0; br * m],
+            |rows, r0, r1, out| {
+                for (r, row) in (r0..r1).zip(rows.chunks_exact_mut(m)) {
+                    let (mi, kb) = (r / k, r % k);
+                    row.copy_from_slice(self.bg.row(kb));
+                    let mut bits = masks[mi];
+                    while bits != 0 {
+                        let i = features[bits.trailing_zeros() as usize];
+                        bits &= bits - 1;
+                        row[i] = x[i];
+                    }
+                }
+                self.model.eval_batch(&rows[..(r1 - r0) * m], r1 - r0, out);
+            },
+        )
+    }
+}
