@@ -1,0 +1,17 @@
+# SHAP explanation of one command: why the policy chose its action at one state.
+# header.stamp and step are those of the explained state.
+std_msgs/Header header
+uint32 episode
+uint32 step
+string method                       # exact | kernel | deep | baseline
+string model_id
+string[] feature_names              # in the model's input order
+float64[] feature_values            # raw physical values
+float64[] feature_values_normalized # the actor's (min-max normalized) inputs
+float64[] shap_values               # one per feature, in action units
+float64 base_value                  # expected action over the background set
+float64 model_output                # the explainer's evaluation of the actor at this state
+float64 policy_action               # the action the policy node sent
+float64 additivity_residual         # base_value + sum(shap_values) - model_output
+uint32 background_size
+float64 compute_time_ms             # wall time of the explanation
