@@ -15,6 +15,7 @@ float64 reward_forward      # -|v - v_limit| / v_limit
 float64 reward_energy       # -power / 75 kW
 float64 reward_jerk         # -jerk / 60
 float64 reward_safe         # -1 when above the limit, else 0
+float64 energy_factor       # the original's constant 8th observation feature (1.0)
 bool speeding               # velocity > current speed limit
 bool terminated             # the route's end (1000 m) was reached
 bool truncated              # the step limit was reached first

@@ -98,6 +98,7 @@ pub struct VehicleState {
     pub reward_energy: f64,
     pub reward_jerk: f64,
     pub reward_safe: f64,
+    pub energy_factor: f64,
     pub speeding: bool,
     pub terminated: bool,
     pub truncated: bool,

@@ -1,0 +1,16 @@
+//! Shared parts of the rlshap ROS 2 nodes: the DDS context (honouring `ROS_DOMAIN_ID`), QoS
+//! options, topic names, typed publishers/subscriptions, a poll loop, diagnostics, message
+//! joining by step, logging and shutdown.
+
+pub mod diag;
+pub mod join;
+pub mod logging;
+pub mod qos;
+pub mod ros;
+pub mod shutdown;
+pub mod topics;
+
+pub use join::{Joiner, StepKey};
+pub use qos::QosArgs;
+pub use ros::{RosNode, Sub, WaitSet};
+pub use topics::Topics;

@@ -1,0 +1,208 @@
+//! A ROS 2 node over RustDDS: context on `ROS_DOMAIN_ID`, typed publishers and subscriptions
+//! by absolute topic name, matched-peer counts, `/rosout` logging, and a wait set.
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use rlshap_msgs::RosMsg;
+use ros2_client::dds::rustdds::{self, mio1};
+use ros2_client::ros2::{LogLevel, QosProfile};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Subscription,
+};
+use std::net::Ipv4Addr;
+use std::time::{Duration, Instant};
+
+/// Reads `ROS_DOMAIN_ID` (default 0); an invalid value is an error, not a silent default.
+pub fn domain_id() -> Result<u16> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(s) if s.trim().is_empty() => Ok(0),
+        Ok(s) => {
+            let d: u16 = s
+                .trim()
+                .parse()
+                .map_err(|_| anyhow!("ROS_DOMAIN_ID='{s}' is not a number"))?;
+            if d > 232 {
+                bail!("ROS_DOMAIN_ID={d} is out of range (0..=232)");
+            }
+            Ok(d)
+        }
+    }
+}
+
+/// A node of the suite.
+pub struct RosNode {
+    pub node: Node,
+    name: String,
+}
+
+impl RosNode {
+    /// Creates a participant on `ROS_DOMAIN_ID` and a node `/name`. With `loopback_only`,
+    /// discovery and data stay on 127.0.0.1 (tests; `RLSHAP_LOOPBACK=1` does the same).
+    pub fn new(name: &str, loopback_only: bool) -> Result<RosNode> {
+        let domain = domain_id()?;
+        let loopback = loopback_only || std::env::var("RLSHAP_LOOPBACK").is_ok_and(|v| v == "1");
+        let mut builder = rustdds::DomainParticipantBuilder::new(domain);
+        if loopback {
+            builder = builder.with_only_networks([Ipv4Addr::LOCALHOST]);
+        }
+        let dp = builder
+            .build()
+            .with_context(|| format!("creating a DDS participant on domain {domain}"))?;
+        let ctx = Context::from_domain_participant(dp).context("creating the ROS 2 context")?;
+        let node_name =
+            NodeName::new("/", name).map_err(|e| anyhow!("node name '{name}': {e:?}"))?;
+        let mut node = ctx
+            .new_node(node_name, NodeOptions::new().enable_rosout(true))
+            .map_err(|e| anyhow!("creating node '{name}': {e:?}"))?;
+        // The spinner keeps the graph (matched peers) up to date.
+        let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e:?}"))?;
+        std::thread::Builder::new()
+            .name(format!("{name}-spin"))
+            .spawn(move || {
+                let _ = futures::executor::block_on(spinner.spin());
+            })
+            .context("starting the spinner thread")?;
+        tracing::info!(node = name, domain, loopback, "ROS 2 node up");
+        Ok(RosNode {
+            node,
+            name: name.to_string(),
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn topic<T: RosMsg>(&mut self, topic: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
+        let name = Name::parse(topic).map_err(|e| anyhow!("topic name '{topic}': {e:?}"))?;
+        let (pkg, ty) = T::package_and_name();
+        self.node
+            .create_topic(&name, MessageTypeName::new(pkg, ty), qos)
+            .map_err(|e| anyhow!("creating topic {topic}: {e:?}"))
+    }
+
+    pub fn publisher<T: RosMsg>(&mut self, topic: &str, qos: &QosProfile) -> Result<Publisher<T>> {
+        let t = self.topic::<T>(topic, qos)?;
+        self.node
+            .create_publisher(&t, None)
+            .map_err(|e| anyhow!("publisher on {topic}: {e:?}"))
+    }
+
+    pub fn subscription<T: RosMsg + 'static>(
+        &mut self,
+        topic: &str,
+        qos: &QosProfile,
+    ) -> Result<Sub<T>> {
+        let t = self.topic::<T>(topic, qos)?;
+        let inner = self
+            .node
+            .create_subscription(&t, None)
+            .map_err(|e| anyhow!("subscription on {topic}: {e:?}"))?;
+        Ok(Sub {
+            inner,
+            topic: topic.to_string(),
+            errors: 0,
+        })
+    }
+
+    /// Matched subscriptions of a publisher.
+    pub fn subscribers<T: serde::Serialize>(&self, p: &Publisher<T>) -> usize {
+        p.get_subscription_count(&self.node)
+    }
+
+    /// Matched publishers of a subscription.
+    pub fn publishers<T: 'static>(&self, s: &Sub<T>) -> usize {
+        s.inner.get_publisher_count(&self.node)
+    }
+
+    /// Logs to `/rosout` (and to tracing).
+    pub fn log(&self, level: LogLevel, msg: &str) {
+        match level {
+            LogLevel::Error | LogLevel::Fatal => tracing::error!("{msg}"),
+            LogLevel::Warn => tracing::warn!("{msg}"),
+            LogLevel::Debug => tracing::debug!("{msg}"),
+            _ => tracing::info!("{msg}"),
+        }
+        ros2_client::rosout!(self.node, level, "{}", msg);
+    }
+
+    /// Waits until `ready()` holds, checking every 10 ms; false on timeout or shutdown.
+    pub fn wait_until(
+        &self,
+        timeout: Duration,
+        shutdown: &crate::shutdown::Shutdown,
+        mut ready: impl FnMut(&RosNode) -> bool,
+    ) -> bool {
+        let start = Instant::now();
+        while start.elapsed() < timeout && !shutdown.requested() {
+            if ready(self) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        ready(self)
+    }
+}
+
+/// A typed subscription that counts undecodable samples instead of failing.
+pub struct Sub<T> {
+    pub inner: Subscription<T>,
+    pub topic: String,
+    pub errors: u64,
+}
+
+impl<T: RosMsg + 'static> Sub<T> {
+    /// All samples available now. Samples that fail to decode (truncated or foreign payloads)
+    /// are counted in `errors` and logged, never returned and never fatal.
+    pub fn drain(&mut self) -> Vec<(T, ros2_client::MessageInfo)> {
+        let mut out = Vec::new();
+        loop {
+            match self.inner.take() {
+                Ok(Some(m)) => out.push(m),
+                Ok(None) => break,
+                Err(e) => {
+                    self.errors += 1;
+                    tracing::warn!(topic = %self.topic, "dropping an undecodable sample: {e:?}");
+                    if self.errors > 1_000_000 {
+                        break;
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Blocks until one of the registered subscriptions has data (or a timeout).
+pub struct WaitSet {
+    poll: mio1::Poll,
+    events: mio1::Events,
+}
+
+impl WaitSet {
+    pub fn new() -> Result<WaitSet> {
+        Ok(WaitSet {
+            poll: mio1::Poll::new().context("creating a poll")?,
+            events: mio1::Events::with_capacity(64),
+        })
+    }
+
+    pub fn add<T: RosMsg + 'static>(&mut self, sub: &mut Sub<T>, token: usize) -> Result<()> {
+        self.poll
+            .registry()
+            .register(&mut sub.inner, mio1::Token(token), mio1::Interest::READABLE)
+            .with_context(|| format!("registering {}", sub.topic))
+    }
+
+    /// Waits up to `timeout`; returns the tokens that became readable (possibly none). Callers
+    /// drain every subscription anyway, since the readiness is edge-triggered.
+    pub fn wait(&mut self, timeout: Duration) -> Vec<usize> {
+        if let Err(e) = self.poll.poll(&mut self.events, Some(timeout)) {
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                tracing::warn!("poll: {e}");
+            }
+            return Vec::new();
+        }
+        self.events.iter().map(|e| e.token().0).collect()
+    }
+}
