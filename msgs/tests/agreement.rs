@@ -145,6 +145,7 @@ fn every_message_type_agrees_with_its_msg_file() {
         reward_energy: 0.02,
         reward_jerk: -0.25,
         reward_safe: -1.0,
+        energy_factor: 1.0,
         speeding: true,
         terminated: false,
         truncated: true,
