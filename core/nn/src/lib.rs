@@ -6,7 +6,12 @@
 
 pub mod gemm;
 mod mlp;
+pub mod model;
 mod scalar;
+pub mod tensor_file;
+mod train;
 
 pub use mlp::{Activation, Layer, Mlp};
+pub use model::{ActorModel, Background, ModelError};
 pub use scalar::Scalar;
+pub use train::{Adam, Grads, Workspace};

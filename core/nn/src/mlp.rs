@@ -71,9 +71,18 @@ impl<T: Scalar> Layer<T> {
             T::one(),
             out,
         );
-        if self.activation != Activation::Identity {
-            for v in out[..rows * n_out].iter_mut() {
-                *v = self.activation.apply(*v);
+        let out = &mut out[..rows * n_out];
+        match self.activation {
+            Activation::Identity => {}
+            Activation::Relu => {
+                for v in out.iter_mut() {
+                    *v = if *v > T::zero() { *v } else { T::zero() };
+                }
+            }
+            Activation::Tanh => {
+                for v in out.iter_mut() {
+                    *v = v.tanh();
+                }
             }
         }
     }

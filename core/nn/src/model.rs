@@ -1,0 +1,419 @@
+//! The actor model file: a safetensors file with the actor's weights (F32, PyTorch layout),
+//! the input normalization, the feature names and, optionally, a background set of raw states
+//! for explanations.
+//!
+//! | tensor | dtype | shape |
+//! |---|---|---|
+//! | `actor.l1.weight` | F32 | `[H1, n_in]` |
+//! | `actor.l1.bias` | F32 | `[H1]` |
+//! | `actor.l2.weight` | F32 | `[H2, H1]` |
+//! | `actor.l2.bias` | F32 | `[H2]` |
+//! | `actor.out.weight` | F32 | `[1, H2]` |
+//! | `actor.out.bias` | F32 | `[1]` |
+//! | `background.states` (optional) | F64 | `[K, n_in]`, raw physical units |
+//! | `background.weights` (optional) | F64 | `[K]` |
+//!
+//! `__metadata__`: `feature_names`, `input_min`, `input_max` as JSON-array strings (required),
+//! and, written by the trainer, `format` = `rlshap-actor-v1`, `rlshap_version`, `config`,
+//! `seed`, `steps`, `eval_mean_return`, `architecture`. The network is
+//! `tanh(out(relu(l2(relu(l1(x))))))` with `x = (raw − input_min) / (input_max − input_min)`.
+
+use crate::tensor_file::{TensorReader, TensorWriter};
+use crate::{Activation, Layer, Mlp};
+use nalgebra::{DMatrix, DVector};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The format tag written to `__metadata__["format"]`.
+pub const FORMAT: &str = "rlshap-actor-v1";
+
+/// Metadata keys that [`ActorModel`] keeps in its own fields.
+const FIELD_KEYS: [&str; 3] = ["feature_names", "input_min", "input_max"];
+const LAYER_NAMES: [&str; 3] = ["l1", "l2", "out"];
+
+/// A model file could not be read, parsed or written; the message names the file.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {problem}", path.display())]
+pub struct ModelError {
+    pub path: PathBuf,
+    pub problem: String,
+}
+
+impl ModelError {
+    fn new(path: &Path, problem: impl Into<String>) -> Self {
+        ModelError {
+            path: path.to_path_buf(),
+            problem: problem.into(),
+        }
+    }
+}
+
+/// Reference states for explanations (SHAP background), raw physical units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Background {
+    pub n_features: usize,
+    /// Row-major `[K, n_features]`.
+    pub states: Vec<f64>,
+    /// Optional per-state weights `[K]`.
+    pub weights: Option<Vec<f64>>,
+}
+
+impl Background {
+    /// Number of states `K`.
+    pub fn len(&self) -> usize {
+        self.states.len().checked_div(self.n_features).unwrap_or(0)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A trained actor with everything needed to run and explain it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActorModel {
+    pub actor: Mlp<f32>,
+    pub feature_names: Vec<String>,
+    pub input_min: Vec<f64>,
+    pub input_max: Vec<f64>,
+    pub background: Option<Background>,
+    /// All other `__metadata__` entries.
+    pub metadata: BTreeMap<String, String>,
+}
+
+impl ActorModel {
+    /// Reads and validates a model file.
+    pub fn load(path: &Path) -> Result<Self, ModelError> {
+        let bytes = std::fs::read(path).map_err(|e| ModelError::new(path, format!("{e}")))?;
+        Self::from_bytes(&bytes).map_err(|p| ModelError::new(path, p))
+    }
+
+    /// Validates and writes the model file (atomically: temporary file, then rename).
+    pub fn save(&self, path: &Path) -> Result<(), ModelError> {
+        let bytes = self.to_bytes().map_err(|p| ModelError::new(path, p))?;
+        write_atomic(path, &bytes).map_err(|e| ModelError::new(path, e))
+    }
+
+    /// Parses and validates a model from the bytes of a file.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
+        let r = TensorReader::parse(bytes)?;
+        for name in r.names() {
+            let known = LAYER_NAMES
+                .iter()
+                .any(|l| name == format!("actor.{l}.weight") || name == format!("actor.{l}.bias"))
+                || name == "background.states"
+                || name == "background.weights";
+            if !known {
+                return Err(format!("unexpected tensor '{name}'"));
+            }
+        }
+        let mut meta = r.metadata.clone();
+        if let Some(f) = meta.get("format") {
+            if f.starts_with("rlshap-actor-") && f != FORMAT {
+                return Err(format!(
+                    "unsupported format '{f}' (this version reads {FORMAT})"
+                ));
+            }
+        }
+        let feature_names: Vec<String> = json_meta(&meta, "feature_names")?;
+        let input_min: Vec<f64> = json_meta(&meta, "input_min")?;
+        let input_max: Vec<f64> = json_meta(&meta, "input_max")?;
+        for k in FIELD_KEYS {
+            meta.remove(k);
+        }
+
+        let mut layers = Vec::with_capacity(3);
+        let mut n_prev: Option<usize> = None;
+        for (i, l) in LAYER_NAMES.iter().enumerate() {
+            let wname = format!("actor.{l}.weight");
+            let bname = format!("actor.{l}.bias");
+            let (ws, w) = r.f32(&wname, None)?;
+            if ws.len() != 2 {
+                return Err(format!("tensor '{wname}' has shape {ws:?}, expected 2 dimensions"));
+            }
+            let (n_out, n_in) = (ws[0], ws[1]);
+            if let Some(p) = n_prev {
+                if n_in != p {
+                    return Err(format!(
+                        "tensor '{wname}' has shape {ws:?}, expected [_, {p}] to follow the previous layer"
+                    ));
+                }
+            }
+            if i == 2 && n_out != 1 {
+                return Err(format!("tensor '{wname}' has shape {ws:?}, expected [1, {n_in}] (one action)"));
+            }
+            if n_out == 0 || n_in == 0 {
+                return Err(format!("tensor '{wname}' has an empty shape {ws:?}"));
+            }
+            let (_, b) = r.f32(&bname, Some(&[n_out]))?;
+            if let Some(j) = w.iter().position(|x| !x.is_finite()) {
+                return Err(format!("tensor '{wname}' has a non-finite value at element {j}"));
+            }
+            if let Some(j) = b.iter().position(|x| !x.is_finite()) {
+                return Err(format!("tensor '{bname}' has a non-finite value at element {j}"));
+            }
+            // PyTorch [out, in] row-major = column-major [in, out]; we need column-major
+            // [out, in], i.e. the row-major buffer read as rows.
+            layers.push(Layer {
+                weight: DMatrix::from_row_slice(n_out, n_in, &w),
+                bias: DVector::from_vec(b),
+                activation: if i == 2 {
+                    Activation::Tanh
+                } else {
+                    Activation::Relu
+                },
+            });
+            n_prev = Some(n_out);
+        }
+        let actor = Mlp { layers };
+        let n_in = actor.n_inputs();
+
+        let background = if r.has("background.states") {
+            let (s, states) = r.f64("background.states", None)?;
+            if s.len() != 2 || s[1] != n_in || s[0] == 0 {
+                return Err(format!(
+                    "tensor 'background.states' has shape {s:?}, expected [K, {n_in}] with K > 0"
+                ));
+            }
+            let weights = if r.has("background.weights") {
+                Some(r.f64("background.weights", Some(&[s[0]]))?.1)
+            } else {
+                None
+            };
+            Some(Background {
+                n_features: n_in,
+                states,
+                weights,
+            })
+        } else {
+            if r.has("background.weights") {
+                return Err("tensor 'background.weights' without 'background.states'".into());
+            }
+            None
+        };
+
+        let m = ActorModel {
+            actor,
+            feature_names,
+            input_min,
+            input_max,
+            background,
+            metadata: meta,
+        };
+        m.validate()?;
+        Ok(m)
+    }
+
+    /// The file's bytes (after validation).
+    pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
+        self.validate()?;
+        let mut w = TensorWriter::new();
+        for (l, name) in self.actor.layers.iter().zip(LAYER_NAMES) {
+            // Column-major [out, in] storage; PyTorch wants row-major [out, in].
+            let t = l.weight.transpose();
+            w.f32(
+                &format!("actor.{name}.weight"),
+                &[l.n_out(), l.n_in()],
+                t.as_slice(),
+            );
+            w.f32(&format!("actor.{name}.bias"), &[l.n_out()], l.bias.as_slice());
+        }
+        if let Some(bg) = &self.background {
+            w.f64("background.states", &[bg.len(), bg.n_features], &bg.states);
+            if let Some(wt) = &bg.weights {
+                w.f64("background.weights", &[wt.len()], wt);
+            }
+        }
+        w.metadata = self.metadata.clone();
+        w.metadata
+            .entry("format".into())
+            .or_insert_with(|| FORMAT.into());
+        let sizes: Vec<String> = std::iter::once(self.actor.n_inputs())
+            .chain(self.actor.layers.iter().map(Layer::n_out))
+            .map(|n| n.to_string())
+            .collect();
+        w.metadata.insert(
+            "architecture".into(),
+            format!(
+                "{} (ReLU hidden, tanh output; weight [out, in], y = x @ weight.T + bias)",
+                sizes.join(" -> ")
+            ),
+        );
+        w.metadata.insert(
+            "feature_names".into(),
+            serde_json::to_string(&self.feature_names).map_err(|e| e.to_string())?,
+        );
+        w.metadata.insert(
+            "input_min".into(),
+            serde_json::to_string(&self.input_min).map_err(|e| e.to_string())?,
+        );
+        w.metadata.insert(
+            "input_max".into(),
+            serde_json::to_string(&self.input_max).map_err(|e| e.to_string())?,
+        );
+        w.serialize()
+    }
+
+    /// Checks the invariants that [`ActorModel::load`] guarantees.
+    pub fn validate(&self) -> Result<(), String> {
+        let layers = &self.actor.layers;
+        if layers.len() != 3 {
+            return Err(format!("actor has {} layers, expected 3", layers.len()));
+        }
+        for (i, pair) in layers.windows(2).enumerate() {
+            if pair[1].n_in() != pair[0].n_out() {
+                return Err(format!(
+                    "layer {} has {} inputs but layer {} has {} outputs",
+                    LAYER_NAMES[i + 1],
+                    pair[1].n_in(),
+                    LAYER_NAMES[i],
+                    pair[0].n_out()
+                ));
+            }
+        }
+        for (l, name) in layers.iter().zip(LAYER_NAMES) {
+            if l.bias.len() != l.n_out() {
+                return Err(format!("layer {name}: bias length {} != {} outputs", l.bias.len(), l.n_out()));
+            }
+        }
+        if self.actor.n_outputs() != 1 {
+            return Err(format!("actor has {} outputs, expected 1", self.actor.n_outputs()));
+        }
+        if !self.actor.is_finite() {
+            return Err("actor weights contain NaN or infinity".into());
+        }
+        let n_in = self.actor.n_inputs();
+        if self.feature_names.len() != n_in {
+            return Err(format!(
+                "feature_names has {} names but the actor has {n_in} inputs",
+                self.feature_names.len()
+            ));
+        }
+        if self.input_min.len() != n_in || self.input_max.len() != n_in {
+            return Err(format!(
+                "input_min/input_max have {}/{} values but the actor has {n_in} inputs",
+                self.input_min.len(),
+                self.input_max.len()
+            ));
+        }
+        for (i, name) in self.feature_names.iter().enumerate() {
+            if name.trim().is_empty() {
+                return Err(format!("feature name {i} is empty"));
+            }
+            if self.feature_names[..i].contains(name) {
+                return Err(format!("feature name '{name}' appears twice"));
+            }
+            let (lo, hi) = (self.input_min[i], self.input_max[i]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(format!(
+                    "feature '{name}': bounds [{lo}, {hi}] must be finite with min < max"
+                ));
+            }
+        }
+        if let Some(bg) = &self.background {
+            if bg.n_features != n_in || bg.states.is_empty() || bg.states.len() % n_in != 0 {
+                return Err(format!(
+                    "background has {} values for {} features, expected K x {n_in}",
+                    bg.states.len(),
+                    bg.n_features
+                ));
+            }
+            if let Some(j) = bg.states.iter().position(|x| !x.is_finite()) {
+                return Err(format!("background.states has a non-finite value at element {j}"));
+            }
+            if let Some(w) = &bg.weights {
+                if w.len() != bg.len() {
+                    return Err(format!(
+                        "background.weights has {} values for {} states",
+                        w.len(),
+                        bg.len()
+                    ));
+                }
+                if w.iter().any(|x| !x.is_finite() || *x < 0.0) {
+                    return Err("background.weights must be finite and non-negative".into());
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of actor inputs.
+    pub fn n_inputs(&self) -> usize {
+        self.actor.n_inputs()
+    }
+
+    /// `(raw − min) / (max − min)` per feature, not clipped. `raw` and `out` hold
+    /// `n_inputs` values (extra values are ignored).
+    pub fn normalize(&self, raw: &[f64], out: &mut [f64]) {
+        for (((o, r), lo), hi) in out
+            .iter_mut()
+            .zip(raw)
+            .zip(&self.input_min)
+            .zip(&self.input_max)
+        {
+            *o = (r - lo) / (hi - lo);
+        }
+    }
+
+    /// The action (tanh output in [−1, 1]) for one raw state of `n_inputs` values.
+    pub fn act(&self, raw: &[f64]) -> f64 {
+        let x: Vec<f32> = raw
+            .iter()
+            .zip(self.input_min.iter().zip(&self.input_max))
+            .map(|(r, (lo, hi))| ((r - lo) / (hi - lo)) as f32)
+            .collect();
+        if x.len() != self.n_inputs() {
+            return f64::NAN;
+        }
+        self.actor.forward(&x).first().map_or(f64::NAN, |&y| y as f64)
+    }
+
+    /// A short stable id: the metadata `name` (or `actor`) and the first 8 hex digits of the
+    /// SHA-256 of the weights (layer shapes and little-endian f32 values, PyTorch layout).
+    pub fn model_id(&self) -> String {
+        let mut h = Sha256::new();
+        for l in &self.actor.layers {
+            h.update((l.n_out() as u64).to_le_bytes());
+            h.update((l.n_in() as u64).to_le_bytes());
+            for x in l.weight.transpose().iter() {
+                h.update(x.to_le_bytes());
+            }
+            for x in l.bias.iter() {
+                h.update(x.to_le_bytes());
+            }
+        }
+        let d = h.finalize();
+        let hex: String = d.iter().take(4).map(|b| format!("{b:02x}")).collect();
+        let name = self.metadata.get("name").map_or("actor", String::as_str);
+        format!("{name}-{hex}")
+    }
+}
+
+fn json_meta<T: serde::de::DeserializeOwned>(
+    meta: &BTreeMap<String, String>,
+    key: &str,
+) -> Result<T, String> {
+    let s = meta
+        .get(key)
+        .ok_or_else(|| format!("metadata key '{key}' is missing"))?;
+    serde_json::from_str(s).map_err(|e| format!("metadata key '{key}' is not a valid JSON array: {e}"))
+}
+
+/// Writes `bytes` to a temporary file next to `path`, then renames it over `path`.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("renaming {} to {}: {e}", tmp.display(), path.display())
+    })
+}

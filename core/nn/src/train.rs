@@ -1,0 +1,451 @@
+//! Training support: preallocated batch workspaces, batched backward pass, Adam and soft
+//! (Polyak) target updates.
+//!
+//! Shapes follow [`Layer`]: the raw storage of `weight` (`[out, in]`, column-major) is the
+//! row-major `[in, out]` matrix `Wᵀ`. A batch is row-major `[rows, features]`, so a forward
+//! pass is `Z = X · Wᵀ + b` and the backward pass is
+//! `dWᵀ = Xᵀ · dZ`, `db = Σ_rows dZ`, `dX = dZ · W` — all three are single [`Scalar::gemm`]
+//! calls on the stored slices with transpose flags, without copies.
+
+use crate::{Activation, Layer, Mlp, Scalar};
+use nalgebra::{DMatrix, DVector};
+use rand::Rng;
+
+/// Buffers for forward and backward passes of one network on batches of up to `capacity`
+/// rows. Nothing is allocated after construction.
+#[derive(Debug, Clone)]
+pub struct Workspace<T: Scalar> {
+    capacity: usize,
+    rows: usize,
+    /// Copy of the last input batch `[rows, n_in]`.
+    input: Vec<T>,
+    /// Post-activation output of each layer, `[rows, n_out(l)]`.
+    acts: Vec<Vec<T>>,
+    /// Gradient w.r.t. each layer's pre-activation, `[rows, n_out(l)]`.
+    deltas: Vec<Vec<T>>,
+    /// Gradient w.r.t. the network input, `[rows, n_in]`.
+    input_grad: Vec<T>,
+}
+
+impl<T: Scalar> Workspace<T> {
+    /// Buffers for `net` and batches of at most `capacity` rows.
+    pub fn new(net: &Mlp<T>, capacity: usize) -> Self {
+        Workspace {
+            capacity,
+            rows: 0,
+            input: vec![T::zero(); capacity * net.n_inputs()],
+            acts: net
+                .layers
+                .iter()
+                .map(|l| vec![T::zero(); capacity * l.n_out()])
+                .collect(),
+            deltas: net
+                .layers
+                .iter()
+                .map(|l| vec![T::zero(); capacity * l.n_out()])
+                .collect(),
+            input_grad: vec![T::zero(); capacity * net.n_inputs()],
+        }
+    }
+
+    /// Largest batch these buffers hold.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Rows of the last forward pass.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Output `[rows, n_out]` of the last forward pass.
+    pub fn output(&self) -> &[T] {
+        let a = self.acts.last().map_or(&[][..], |v| v.as_slice());
+        let n_out = if self.rows == 0 {
+            0
+        } else {
+            a.len() / self.capacity
+        };
+        &a[..self.rows * n_out]
+    }
+
+    /// Gradient `[rows, n_in]` of the loss w.r.t. the input of the last backward pass (only
+    /// filled when that pass was asked for it).
+    pub fn input_grad(&self) -> &[T] {
+        let n_in = self.input.len() / self.capacity.max(1);
+        &self.input_grad[..self.rows * n_in]
+    }
+}
+
+/// Gradients of all parameters of a network, in the parameters' storage layout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grads<T: Scalar> {
+    /// Per layer: gradient of `weight` in its raw storage order (row-major `[in, out]`).
+    pub weight: Vec<Vec<T>>,
+    /// Per layer: gradient of `bias`.
+    pub bias: Vec<Vec<T>>,
+}
+
+impl<T: Scalar> Grads<T> {
+    /// Zero gradients shaped like `net`.
+    pub fn zeros_like(net: &Mlp<T>) -> Self {
+        Grads {
+            weight: net
+                .layers
+                .iter()
+                .map(|l| vec![T::zero(); l.weight.len()])
+                .collect(),
+            bias: net
+                .layers
+                .iter()
+                .map(|l| vec![T::zero(); l.bias.len()])
+                .collect(),
+        }
+    }
+}
+
+impl<T: Scalar> Mlp<T> {
+    /// A new network `sizes[0] → sizes[1] → … → sizes[n]` with `hidden` activation on all but
+    /// the last layer and `output` on the last. Weights and biases of hidden layers are drawn
+    /// from `U(−1/√in, 1/√in)` (the PyTorch/Lillicrap fan-in initialisation), those of the last
+    /// layer from `U(−final_scale, final_scale)` (Lillicrap et al. use 3e-3).
+    pub fn init<R: Rng + ?Sized>(
+        sizes: &[usize],
+        hidden: Activation,
+        output: Activation,
+        final_scale: f64,
+        rng: &mut R,
+    ) -> Self {
+        let n = sizes.len().saturating_sub(1);
+        let layers = (0..n)
+            .map(|i| {
+                let (n_in, n_out) = (sizes[i], sizes[i + 1]);
+                let last = i + 1 == n;
+                let s = if last {
+                    final_scale
+                } else {
+                    1.0 / (n_in as f64).sqrt()
+                };
+                // Row-major [in, out] storage order (= column-major [out, in]).
+                let w: Vec<T> = (0..n_in * n_out)
+                    .map(|_| T::from_f64_lossy(rng.random_range(-s..=s)))
+                    .collect();
+                let b: Vec<T> = (0..n_out)
+                    .map(|_| T::from_f64_lossy(rng.random_range(-s..=s)))
+                    .collect();
+                Layer {
+                    weight: DMatrix::from_vec(n_out, n_in, w),
+                    bias: DVector::from_vec(b),
+                    activation: if last { output } else { hidden },
+                }
+            })
+            .collect();
+        Mlp { layers }
+    }
+
+    /// Number of trainable parameters.
+    pub fn n_params(&self) -> usize {
+        self.layers
+            .iter()
+            .map(|l| l.weight.len() + l.bias.len())
+            .sum()
+    }
+
+    /// `true` if every weight and bias is finite.
+    pub fn is_finite(&self) -> bool {
+        self.layers.iter().all(|l| {
+            l.weight.iter().all(|x| x.is_finite()) && l.bias.iter().all(|x| x.is_finite())
+        })
+    }
+
+    /// Forward pass of `rows` inputs (`x` row-major `[rows, n_in]`), keeping the activations
+    /// in `ws` for [`Mlp::backward`]; returns the output `[rows, n_out]`.
+    ///
+    /// Panics if `rows` exceeds the workspace capacity or `x` is too short (programming errors).
+    pub fn forward_ws<'w>(&self, ws: &'w mut Workspace<T>, x: &[T], rows: usize) -> &'w [T] {
+        assert!(rows <= ws.capacity, "batch larger than workspace");
+        let n_in = self.n_inputs();
+        ws.rows = rows;
+        ws.input[..rows * n_in].copy_from_slice(&x[..rows * n_in]);
+        for (i, layer) in self.layers.iter().enumerate() {
+            let (before, rest) = ws.acts.split_at_mut(i);
+            let src: &[T] = if i == 0 {
+                &ws.input
+            } else {
+                &before[i - 1]
+            };
+            layer.forward_into(src, rows, &mut rest[0]);
+        }
+        ws.output()
+    }
+
+    /// Backward pass after [`Mlp::forward_ws`] on the same workspace. `d_out` is the gradient
+    /// of the loss w.r.t. the output, `[rows, n_out]`. With `grads` the parameter gradients are
+    /// written (overwritten, not accumulated); with `input_grad` the gradient w.r.t. the input
+    /// is left in [`Workspace::input_grad`].
+    pub fn backward(
+        &self,
+        ws: &mut Workspace<T>,
+        d_out: &[T],
+        grads: Option<&mut Grads<T>>,
+        input_grad: bool,
+    ) {
+        let rows = ws.rows;
+        self.backward_partial(ws, d_out, grads.map(|g| (g, rows)), input_grad);
+    }
+
+    /// As [`Mlp::backward`], but the parameter gradients are taken over the first
+    /// `param_rows` rows only, while deltas (and the input gradient) are propagated for all
+    /// rows. This lets one pass over a stacked batch serve two losses: the critic's TD loss on
+    /// the first rows (parameter gradients) and the actor's loss on the rest (input gradient).
+    pub fn backward_partial(
+        &self,
+        ws: &mut Workspace<T>,
+        d_out: &[T],
+        mut grads: Option<(&mut Grads<T>, usize)>,
+        input_grad: bool,
+    ) {
+        let rows = ws.rows;
+        let n = self.layers.len();
+        if n == 0 {
+            return;
+        }
+        // Delta of the last layer: d_out ⊙ act'(z), with act' from the output.
+        {
+            let l = &self.layers[n - 1];
+            let m = rows * l.n_out();
+            let deltas = &mut ws.deltas[n - 1][..m];
+            deltas.copy_from_slice(&d_out[..m]);
+            mul_act_grad(l.activation, deltas, &ws.acts[n - 1][..m]);
+        }
+        for i in (0..n).rev() {
+            let l = &self.layers[i];
+            let (n_in, n_out) = (l.n_in(), l.n_out());
+            let x: &[T] = if i == 0 { &ws.input } else { &ws.acts[i - 1] };
+            if let Some((g, prow)) = grads.as_mut() {
+                let prow = (*prow).min(rows);
+                // dWᵀ[in, out] = Xᵀ · dZ over the first `prow` rows.
+                T::gemm(
+                    n_in,
+                    n_out,
+                    prow,
+                    T::one(),
+                    x,
+                    true,
+                    &ws.deltas[i],
+                    false,
+                    T::zero(),
+                    &mut g.weight[i],
+                );
+                let gb = &mut g.bias[i];
+                gb.iter_mut().for_each(|v| *v = T::zero());
+                for r in ws.deltas[i][..prow * n_out].chunks_exact(n_out) {
+                    for (b, d) in gb.iter_mut().zip(r) {
+                        *b += *d;
+                    }
+                }
+            }
+            if i == 0 {
+                if input_grad {
+                    // dX[rows, in] = dZ · (Wᵀ)ᵀ
+                    T::gemm(
+                        rows,
+                        n_in,
+                        n_out,
+                        T::one(),
+                        &ws.deltas[0],
+                        false,
+                        l.weight.as_slice(),
+                        true,
+                        T::zero(),
+                        &mut ws.input_grad,
+                    );
+                }
+            } else {
+                let (lo, hi) = ws.deltas.split_at_mut(i);
+                let dprev = &mut lo[i - 1];
+                T::gemm(
+                    rows,
+                    n_in,
+                    n_out,
+                    T::one(),
+                    &hi[0],
+                    false,
+                    l.weight.as_slice(),
+                    true,
+                    T::zero(),
+                    dprev,
+                );
+                let m = rows * n_in;
+                mul_act_grad(
+                    self.layers[i - 1].activation,
+                    &mut dprev[..m],
+                    &ws.acts[i - 1][..m],
+                );
+            }
+        }
+    }
+
+    /// Polyak update `self ← (1 − tau)·self + tau·src` (DDPG's soft target update).
+    pub fn soft_update(&mut self, src: &Mlp<T>, tau: T) {
+        let keep = T::one() - tau;
+        for (t, s) in self.layers.iter_mut().zip(&src.layers) {
+            let pairs = [
+                (t.weight.as_mut_slice(), s.weight.as_slice()),
+                (t.bias.as_mut_slice(), s.bias.as_slice()),
+            ];
+            for (dst, src) in pairs {
+                for (a, b) in dst.iter_mut().zip(src) {
+                    *a = keep * *a + tau * *b;
+                }
+            }
+        }
+    }
+}
+
+/// `d ← d ⊙ act'(z)`, with the derivative written in terms of the output `y = act(z)`.
+#[inline]
+fn mul_act_grad<T: Scalar>(a: Activation, d: &mut [T], y: &[T]) {
+    match a {
+        Activation::Identity => {}
+        Activation::Relu => {
+            for (d, y) in d.iter_mut().zip(y) {
+                *d = if *y > T::zero() { *d } else { T::zero() };
+            }
+        }
+        Activation::Tanh => {
+            for (d, y) in d.iter_mut().zip(y) {
+                *d *= T::one() - *y * *y;
+            }
+        }
+    }
+}
+
+/// Adam (Kingma & Ba) with the usual defaults `β1 = 0.9, β2 = 0.999, ε = 1e-8`, updating a
+/// network in place.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Adam<T: Scalar> {
+    pub lr: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
+    /// Number of steps taken.
+    pub t: u64,
+    /// First moments, shaped like [`Grads`].
+    pub m: Grads<T>,
+    /// Second moments, shaped like [`Grads`].
+    pub v: Grads<T>,
+}
+
+impl<T: Scalar> Adam<T> {
+    pub fn new(net: &Mlp<T>, lr: f64) -> Self {
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            t: 0,
+            m: Grads::zeros_like(net),
+            v: Grads::zeros_like(net),
+        }
+    }
+
+    /// One Adam step on `net` with gradients `g` (of the loss to minimise).
+    pub fn step(&mut self, net: &mut Mlp<T>, g: &Grads<T>) {
+        self.t += 1;
+        let t = self.t as i32;
+        let bc1 = 1.0 - self.beta1.powi(t);
+        let bc2 = 1.0 - self.beta2.powi(t);
+        // θ -= lr/bc1 · m / (sqrt(v)/sqrt(bc2) + eps), as PyTorch.
+        let step = T::from_f64_lossy(self.lr / bc1);
+        let inv_sqrt_bc2 = T::from_f64_lossy(1.0 / bc2.sqrt());
+        let b1 = T::from_f64_lossy(self.beta1);
+        let b2 = T::from_f64_lossy(self.beta2);
+        let one_b1 = T::from_f64_lossy(1.0 - self.beta1);
+        let one_b2 = T::from_f64_lossy(1.0 - self.beta2);
+        let eps = T::from_f64_lossy(self.eps);
+        let tiny = T::from_f64_lossy(1e-30);
+        for (i, layer) in net.layers.iter_mut().enumerate() {
+            let params: [(&mut [T], &[T], &mut [T], &mut [T]); 2] = [
+                (
+                    layer.weight.as_mut_slice(),
+                    &g.weight[i],
+                    &mut self.m.weight[i],
+                    &mut self.v.weight[i],
+                ),
+                (
+                    layer.bias.as_mut_slice(),
+                    &g.bias[i],
+                    &mut self.m.bias[i],
+                    &mut self.v.bias[i],
+                ),
+            ];
+            for (p, gr, m, v) in params {
+                for (((p, &gr), m), v) in p.iter_mut().zip(gr).zip(m.iter_mut()).zip(v.iter_mut())
+                {
+                    let mi = b1 * *m + one_b1 * gr;
+                    let vi = b2 * *v + one_b2 * gr * gr;
+                    // Flush moments that can no longer move the parameter to zero: decaying
+                    // moments of dead units would otherwise turn subnormal, and subnormal
+                    // arithmetic is ~100× slower (|m| < 1e-30 moves θ by < lr·1e-22, and
+                    // v < 1e-30 is far below eps²).
+                    *m = if mi.abs() < tiny { T::zero() } else { mi };
+                    *v = if vi < tiny { T::zero() } else { vi };
+                    *p -= step * *m / ((*v).sqrt() * inv_sqrt_bc2 + eps);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn adam_minimises_a_quadratic() {
+        // One linear layer y = w·x + b fitted to y = 2x − 1.
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut net: Mlp<f64> = Mlp::init(&[1, 1], Activation::Relu, Activation::Identity, 0.1, &mut rng);
+        let mut ws = Workspace::new(&net, 4);
+        let mut g = Grads::zeros_like(&net);
+        let mut adam = Adam::new(&net, 0.05);
+        let xs = [-1.0, 0.0, 1.0, 2.0];
+        for _ in 0..2000 {
+            let y = net.forward_ws(&mut ws, &xs, 4).to_vec();
+            let d: Vec<f64> = y
+                .iter()
+                .zip(&xs)
+                .map(|(y, x)| 2.0 * (y - (2.0 * x - 1.0)) / 4.0)
+                .collect();
+            net.backward(&mut ws, &d, Some(&mut g), false);
+            adam.step(&mut net, &g);
+        }
+        assert!((net.layers[0].weight[(0, 0)] - 2.0).abs() < 1e-3);
+        assert!((net.layers[0].bias[0] + 1.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn soft_update_interpolates() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let a: Mlp<f64> = Mlp::init(&[3, 4, 1], Activation::Relu, Activation::Tanh, 0.1, &mut rng);
+        let b: Mlp<f64> = Mlp::init(&[3, 4, 1], Activation::Relu, Activation::Tanh, 0.1, &mut rng);
+        let mut t = a.clone();
+        t.soft_update(&b, 0.25);
+        let w = |m: &Mlp<f64>| m.layers[1].weight[(0, 2)];
+        assert!((w(&t) - (0.75 * w(&a) + 0.25 * w(&b))).abs() < 1e-15);
+    }
+
+    #[test]
+    fn forward_ws_matches_forward_batch() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let net: Mlp<f32> = Mlp::init(&[7, 16, 16, 1], Activation::Relu, Activation::Tanh, 0.3, &mut rng);
+        let x: Vec<f32> = (0..5 * 7).map(|i| (i as f32 * 0.13).sin()).collect();
+        let mut ws = Workspace::new(&net, 8);
+        let y = net.forward_ws(&mut ws, &x, 5).to_vec();
+        assert_eq!(y, net.forward_batch(&x, 5));
+        assert_eq!(net.n_params(), 7 * 16 + 16 + 16 * 16 + 16 + 16 + 1);
+    }
+}
