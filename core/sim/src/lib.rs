@@ -36,7 +36,7 @@ pub use fmt::py_repr;
 pub use power::PowerModel;
 pub use rng::{gym_seed_key, Mt19937, TrackRng};
 pub use rollout::{rollout, Rollout, CSV_COLUMNS};
-pub use track::{Sensor, SensorReading, Track};
+pub use track::{Sensor, SensorReading, Track, TrackSource};
 
 /// Control period in seconds (10 Hz).
 pub const DT: f64 = 0.1;

@@ -406,3 +406,38 @@ mod tests {
         assert_eq!(Track::from_json_str(&t.to_json()).unwrap(), t);
     }
 }
+
+/// Where an environment's tracks come from (what `--preset`, `--seed` and `--track` select).
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrackSource {
+    /// A named layout (see [`Track::preset`]).
+    Preset(String),
+    /// Random tracks after `seed(N)`, a new one at every reset.
+    Seed(u64),
+    /// A `*_track.json` file.
+    File(std::path::PathBuf),
+}
+
+impl TrackSource {
+    /// Builds the environment; errors name the file (and line) or preset.
+    pub fn env(&self, cfg: crate::EnvConfig) -> Result<crate::Env, String> {
+        Ok(match self {
+            TrackSource::Preset(name) => crate::Env::fixed(Track::preset(name).map_err(|e| e.to_string())?, cfg),
+            TrackSource::Seed(seed) => crate::Env::random(*seed, cfg),
+            TrackSource::File(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+                let track = Track::from_json_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+                crate::Env::fixed(track, cfg)
+            }
+        })
+    }
+
+    /// Short description for logs and metadata (`preset:paper`, `seed:2`, `file:x.json`).
+    pub fn describe(&self) -> String {
+        match self {
+            TrackSource::Preset(n) => format!("preset:{n}"),
+            TrackSource::Seed(s) => format!("seed:{s}"),
+            TrackSource::File(p) => format!("file:{}", p.display()),
+        }
+    }
+}

@@ -1,0 +1,17 @@
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = rlshap_sim_node::Args::parse();
+    rlshap_node::logging::init("sim_node");
+    let result = rlshap_node::shutdown::Shutdown::install()
+        .map_err(anyhow::Error::from)
+        .and_then(|sd| rlshap_sim_node::run(args, sd));
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim_node: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
