@@ -1,0 +1,698 @@
+//! The training loop on random tracks (a new track at every reset, as the original
+//! `StochasticTrack`), periodic evaluation, checkpoints and the model export.
+//!
+//! Everything random comes from one ChaCha8 stream seeded with the run's seed (network
+//! initialisation, warm-up actions, exploration noise, minibatch sampling); the training
+//! tracks come from the environment's own generator seeded with the same seed. There is no
+//! wall clock in the learning logic: [`Trainer::elapsed_s`] is only recorded, set by the
+//! caller. Same seed and configuration give bit-identical weights on the same machine, and a
+//! run resumed from a checkpoint continues exactly as if it had not stopped.
+
+use crate::agent::{Agent, UpdateStats};
+use crate::config::{Config, ExportChoice, NoiseKind};
+use crate::eval::{evaluate_random, EvalReport};
+use crate::noise::Noise;
+use crate::replay::{Batch, ReplayBuffer};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rlshap_nn::tensor_file::{TensorReader, TensorWriter};
+use rlshap_nn::{ActorModel, Adam, Background, Grads, Mlp};
+use rlshap_sim::{Env, EnvConfig, Observation, ACTOR_FEATURES};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, VecDeque};
+use std::path::{Path, PathBuf};
+
+/// Number of actor inputs (the paper's seven features).
+pub const OBS_DIM: usize = ACTOR_FEATURES.len();
+/// Format tag of checkpoint files.
+pub const CHECKPOINT_FORMAT: &str = "rlshap-ddpg-checkpoint-v1";
+const RECENT: usize = 10;
+
+/// A training failure.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("non-finite {what} at step {step}; training stopped (the last checkpoint is kept)")]
+    NonFinite { step: u64, what: &'static str },
+    #[error("{}: {problem}", path.display())]
+    Checkpoint { path: PathBuf, problem: String },
+    #[error("{0}")]
+    Hook(String),
+}
+
+/// One point of the learning curve (an evaluation).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    pub step: u64,
+    pub episodes: u64,
+    pub eval_mean_return: f64,
+    pub eval_finished_share: f64,
+    pub eval_mean_energy_kwh_per_km: f64,
+    pub eval_mean_over_limit_share: f64,
+    pub eval_mean_abs_jerk: f64,
+    pub eval_mean_travel_time_s: f64,
+    /// Mean return of the last 10 training episodes (with exploration noise); none before
+    /// the first episode ends.
+    pub train_return_mean: Option<f64>,
+    /// Mean critic loss over the updates since the previous evaluation.
+    pub critic_loss: f64,
+    /// Mean actor loss (−Q) over the updates since the previous evaluation.
+    pub actor_loss: f64,
+    pub sigma: f64,
+    /// Caller-supplied wall time in seconds (not used by the learning logic).
+    pub elapsed_s: f64,
+}
+
+/// CSV header of [`curve_csv`].
+pub const CURVE_COLUMNS: &str = "step,episodes,eval_mean_return,eval_finished_share,eval_mean_energy_kwh_per_km,eval_mean_over_limit_share,eval_mean_abs_jerk,eval_mean_travel_time_s,train_return_mean,critic_loss,actor_loss,sigma,elapsed_s";
+
+/// The learning curve as CSV.
+pub fn curve_csv(points: &[CurvePoint]) -> String {
+    let mut s = String::from(CURVE_COLUMNS);
+    s.push('\n');
+    for p in points {
+        s.push_str(&format!(
+            "{},{},{:.4},{:.3},{:.5},{:.5},{:.4},{:.2},{},{:.6},{:.5},{:.4},{:.1}\n",
+            p.step,
+            p.episodes,
+            p.eval_mean_return,
+            p.eval_finished_share,
+            p.eval_mean_energy_kwh_per_km,
+            p.eval_mean_over_limit_share,
+            p.eval_mean_abs_jerk,
+            p.eval_mean_travel_time_s,
+            p.train_return_mean
+                .map_or(String::new(), |r| format!("{r:.4}")),
+            p.critic_loss,
+            p.actor_loss,
+            p.sigma,
+            p.elapsed_s
+        ));
+    }
+    s
+}
+
+/// What happened, for progress display.
+#[derive(Debug)]
+pub enum Event<'a> {
+    /// Emitted every 100 steps.
+    Progress { step: u64 },
+    /// An evaluation finished; `best` if it is the best so far.
+    Eval { point: &'a CurvePoint, best: bool },
+    /// A checkpoint was written.
+    Checkpoint { path: &'a Path, step: u64 },
+}
+
+/// The best actor so far and its evaluation.
+#[derive(Debug, Clone)]
+pub struct Best {
+    pub step: u64,
+    pub eval_mean_return: f64,
+    pub actor: Mlp<f32>,
+}
+
+/// A DDPG training run.
+#[derive(Debug)]
+pub struct Trainer {
+    pub cfg: Config,
+    pub seed: u64,
+    pub agent: Agent,
+    pub buffer: ReplayBuffer,
+    rng: ChaCha8Rng,
+    noise: Noise,
+    env: Env,
+    obs: Observation,
+    obs_norm: [f32; OBS_DIM],
+    batch: Batch,
+    /// Environment steps taken.
+    pub step: u64,
+    /// Training episodes completed.
+    pub episodes: u64,
+    resets: u64,
+    episode_actions: Vec<f64>,
+    episode_return: f64,
+    recent_returns: VecDeque<f64>,
+    stat_sums: [f64; 3],
+    pub curve: Vec<CurvePoint>,
+    pub best: Option<Best>,
+    /// Wall time of the run in seconds, maintained by the caller (recorded only).
+    pub elapsed_s: f64,
+}
+
+fn normalize(obs: &Observation, out: &mut [f32; OBS_DIM]) {
+    for (o, f) in out.iter_mut().zip(ACTOR_FEATURES) {
+        *o = f.normalize(obs.raw[f.index()]) as f32;
+    }
+}
+
+/// The deterministic policy of an actor on raw observations.
+pub fn actor_policy(actor: &Mlp<f32>) -> impl FnMut(&Observation) -> f64 + '_ {
+    let mut ws = rlshap_nn::Workspace::new(actor, 1);
+    let mut x = [0.0f32; OBS_DIM];
+    move |obs| {
+        normalize(obs, &mut x);
+        actor.forward_ws(&mut ws, &x, 1)[0] as f64
+    }
+}
+
+impl Trainer {
+    /// A new run.
+    pub fn new(cfg: Config, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let agent = Agent::new(OBS_DIM, &cfg.agent, &mut rng);
+        Self::with_agent(cfg, seed, agent, rng)
+    }
+
+    fn with_agent(cfg: Config, seed: u64, agent: Agent, rng: ChaCha8Rng) -> Self {
+        let mut env = Env::random(seed, EnvConfig::default());
+        let obs = env.reset();
+        let mut obs_norm = [0.0; OBS_DIM];
+        normalize(&obs, &mut obs_norm);
+        Trainer {
+            buffer: ReplayBuffer::new(OBS_DIM, cfg.agent.buffer_size),
+            noise: Noise::new(cfg.noise.kind, cfg.noise.theta),
+            batch: Batch::new(cfg.agent.batch_size, OBS_DIM),
+            cfg,
+            seed,
+            agent,
+            rng,
+            env,
+            obs,
+            obs_norm,
+            step: 0,
+            episodes: 0,
+            resets: 1,
+            episode_actions: Vec::with_capacity(2048),
+            episode_return: 0.0,
+            recent_returns: VecDeque::with_capacity(RECENT),
+            stat_sums: [0.0; 3],
+            curve: Vec::new(),
+            best: None,
+            elapsed_s: 0.0,
+        }
+    }
+
+    /// One environment step, then (after the warm-up) `updates_per_step` gradient updates.
+    pub fn step_once(&mut self) -> Result<(), TrainError> {
+        let warm = self.step < self.cfg.train.warmup_steps;
+        let a = if warm {
+            self.rng.random_range(-1.0f64..=1.0)
+        } else {
+            let mu = self.agent.act(&self.obs_norm) as f64;
+            let n = self.noise.sample(self.cfg.sigma_at(self.step), &mut self.rng);
+            (mu + n).clamp(-1.0, 1.0)
+        };
+        self.episode_actions.push(a);
+        let s = self.env.step(a);
+        let mut next = [0.0f32; OBS_DIM];
+        normalize(&s.obs, &mut next);
+        self.buffer
+            .push(&self.obs_norm, a as f32, s.reward as f32, &next, s.terminated);
+        self.step += 1;
+        self.episode_return += s.reward;
+        if s.terminated || s.truncated {
+            self.episodes += 1;
+            if self.recent_returns.len() == RECENT {
+                self.recent_returns.pop_front();
+            }
+            self.recent_returns.push_back(self.episode_return);
+            self.episode_return = 0.0;
+            self.episode_actions.clear();
+            self.noise.reset();
+            self.obs = self.env.reset();
+            self.resets += 1;
+        } else {
+            self.obs = s.obs;
+        }
+        normalize(&self.obs, &mut self.obs_norm);
+
+        if self.step >= self.cfg.train.warmup_steps && self.buffer.len() >= self.batch.rows {
+            for _ in 0..self.cfg.train.updates_per_step {
+                self.buffer.sample(&mut self.rng, &mut self.batch);
+                let st: UpdateStats = self.agent.update(&self.batch);
+                if !st.critic_loss.is_finite() {
+                    return Err(TrainError::NonFinite {
+                        step: self.step,
+                        what: "critic loss",
+                    });
+                }
+                if !st.actor_loss.is_finite() {
+                    return Err(TrainError::NonFinite {
+                        step: self.step,
+                        what: "actor loss",
+                    });
+                }
+                self.stat_sums[0] += st.critic_loss;
+                self.stat_sums[1] += st.actor_loss;
+                self.stat_sums[2] += 1.0;
+            }
+        }
+        Ok(())
+    }
+
+    /// Evaluates the current actor with the configured protocol.
+    pub fn evaluate(&self) -> EvalReport {
+        let t = &self.cfg.train;
+        evaluate_random(t.eval_seed, t.eval_episodes, &mut actor_policy(&self.agent.actor))
+    }
+
+    /// Evaluates now and appends a curve point; returns whether it is the best so far.
+    pub fn record_eval(&mut self) -> bool {
+        let r = self.evaluate();
+        let n = self.stat_sums[2].max(1.0);
+        let p = CurvePoint {
+            step: self.step,
+            episodes: self.episodes,
+            eval_mean_return: r.mean_return,
+            eval_finished_share: r.finished_share,
+            eval_mean_energy_kwh_per_km: r.mean_energy_kwh_per_km,
+            eval_mean_over_limit_share: r.mean_over_limit_share,
+            eval_mean_abs_jerk: r.mean_abs_jerk,
+            eval_mean_travel_time_s: r.mean_travel_time_s,
+            train_return_mean: (!self.recent_returns.is_empty()).then(|| {
+                self.recent_returns.iter().sum::<f64>() / self.recent_returns.len() as f64
+            }),
+            critic_loss: self.stat_sums[0] / n,
+            actor_loss: self.stat_sums[1] / n,
+            sigma: self.cfg.sigma_at(self.step),
+            elapsed_s: self.elapsed_s,
+        };
+        self.stat_sums = [0.0; 3];
+        let best = self
+            .best
+            .as_ref()
+            .is_none_or(|b| r.mean_return > b.eval_mean_return);
+        if best {
+            self.best = Some(Best {
+                step: self.step,
+                eval_mean_return: r.mean_return,
+                actor: self.agent.actor.clone(),
+            });
+        }
+        self.curve.push(p);
+        best
+    }
+
+    /// Trains until `self.step == until`, evaluating every `eval_every` steps (and at the
+    /// end) and writing a checkpoint every `checkpoint_every` steps (and at the end) when
+    /// `checkpoint` is given. `on_event` may stop the run by returning an error.
+    pub fn train(
+        &mut self,
+        until: u64,
+        checkpoint: Option<&Path>,
+        on_event: &mut dyn FnMut(&mut Trainer, Event<'_>) -> Result<(), String>,
+    ) -> Result<(), TrainError> {
+        let (ev, ck) = (
+            self.cfg.train.eval_every,
+            self.cfg.train.checkpoint_every,
+        );
+        while self.step < until {
+            self.step_once()?;
+            if self.step % 100 == 0 {
+                on_event(self, Event::Progress { step: self.step }).map_err(TrainError::Hook)?;
+            }
+            let last = self.step == until;
+            if (ev > 0 && self.step % ev == 0) || last {
+                let best = self.record_eval();
+                if let Some(p) = self.curve.last().cloned() {
+                    on_event(self, Event::Eval { point: &p, best }).map_err(TrainError::Hook)?;
+                }
+            }
+            if let Some(path) = checkpoint {
+                if (ck > 0 && self.step % ck == 0) || last {
+                    self.save_checkpoint(path)?;
+                    on_event(
+                        self,
+                        Event::Checkpoint {
+                            path,
+                            step: self.step,
+                        },
+                    )
+                    .map_err(TrainError::Hook)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The actor chosen by `train.export` (best evaluation or last), its step and return.
+    pub fn export_actor(&self) -> (Mlp<f32>, u64, Option<f64>) {
+        match (&self.best, self.cfg.train.export) {
+            (Some(b), ExportChoice::Best) => (b.actor.clone(), b.step, Some(b.eval_mean_return)),
+            _ => {
+                let r = self
+                    .curve
+                    .last()
+                    .filter(|p| p.step == self.step)
+                    .map(|p| p.eval_mean_return);
+                (self.agent.actor.clone(), self.step, r)
+            }
+        }
+    }
+
+    /// The model file content: the exported actor, normalization, a background set of
+    /// `train.background_states` states visited by that actor on random tracks, and metadata.
+    pub fn export_model(&self, name: &str) -> ActorModel {
+        let (actor, actor_step, ret) = self.export_actor();
+        let ret = ret.unwrap_or_else(|| {
+            let t = &self.cfg.train;
+            evaluate_random(t.eval_seed, t.eval_episodes, &mut actor_policy(&actor)).mean_return
+        });
+        let background = collect_background(
+            &actor,
+            self.cfg.train.background_seed,
+            self.cfg.train.background_states,
+        );
+        let mut metadata = BTreeMap::new();
+        let mut put = |k: &str, v: String| {
+            metadata.insert(k.to_string(), v);
+        };
+        put("name", name.to_string());
+        put("format", rlshap_nn::model::FORMAT.to_string());
+        put("rlshap_version", env!("CARGO_PKG_VERSION").to_string());
+        put("config", self.cfg.to_toml());
+        put("seed", self.seed.to_string());
+        put("steps", actor_step.to_string());
+        put("total_steps", self.step.to_string());
+        put("eval_mean_return", format!("{ret}"));
+        put(
+            "eval_protocol",
+            format!(
+                "random tracks, env seed {}, {} consecutive episodes, deterministic actor",
+                self.cfg.train.eval_seed, self.cfg.train.eval_episodes
+            ),
+        );
+        put("export", format!("{:?}", self.cfg.train.export).to_lowercase());
+        put("training_wall_time_s", format!("{:.0}", self.elapsed_s));
+        put(
+            "feature_units",
+            serde_json::to_string(&ACTOR_FEATURES.map(|f| f.unit())).unwrap_or_default(),
+        );
+        put(
+            "input_normalization",
+            "x_norm = (x - input_min) / (input_max - input_min)".to_string(),
+        );
+        put(
+            "background",
+            format!(
+                "{} states visited by this actor on random tracks (env seed {}), raw units",
+                background.as_ref().map_or(0, Background::len),
+                self.cfg.train.background_seed
+            ),
+        );
+        ActorModel {
+            actor,
+            feature_names: ACTOR_FEATURES.iter().map(|f| f.name().to_string()).collect(),
+            input_min: ACTOR_FEATURES.iter().map(|f| f.bounds().0).collect(),
+            input_max: ACTOR_FEATURES.iter().map(|f| f.bounds().1).collect(),
+            background,
+            metadata,
+        }
+    }
+
+    // ----- checkpoints -----
+
+    /// Writes everything needed to continue the run exactly: networks, targets, Adam state,
+    /// replay buffer, RNG position, the environment's episode so far, noise state, curve.
+    pub fn save_checkpoint(&self, path: &Path) -> Result<(), TrainError> {
+        let err = |problem: String| TrainError::Checkpoint {
+            path: path.to_path_buf(),
+            problem,
+        };
+        if !self.agent.is_finite() {
+            return Err(err("networks are not finite; checkpoint not written".into()));
+        }
+        let mut w = TensorWriter::new();
+        let a = &self.agent;
+        put_mlp(&mut w, "actor", &a.actor);
+        put_mlp(&mut w, "critic", &a.critic);
+        put_mlp(&mut w, "actor_target", &a.actor_target);
+        put_mlp(&mut w, "critic_target", &a.critic_target);
+        put_grads(&mut w, "actor_opt.m", &a.actor_opt.m, &a.actor);
+        put_grads(&mut w, "actor_opt.v", &a.actor_opt.v, &a.actor);
+        put_grads(&mut w, "critic_opt.m", &a.critic_opt.m, &a.critic);
+        put_grads(&mut w, "critic_opt.v", &a.critic_opt.v, &a.critic);
+        if let Some(b) = &self.best {
+            put_mlp(&mut w, "best", &b.actor);
+            w.f64("best.info", &[2], &[b.step as f64, b.eval_mean_return]);
+        }
+        let rb = &self.buffer;
+        w.f32("replay.obs", &[rb.len, OBS_DIM], &rb.obs);
+        w.f32("replay.next_obs", &[rb.len, OBS_DIM], &rb.next_obs);
+        w.f32("replay.act", &[rb.len], &rb.act);
+        w.f32("replay.rew", &[rb.len], &rb.rew);
+        w.f32("replay.done", &[rb.len], &rb.done);
+        let seed = self.rng.get_seed();
+        let mut rs = [0u64; 7];
+        for (i, c) in seed.chunks_exact(8).enumerate() {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(c);
+            rs[i] = u64::from_le_bytes(b);
+        }
+        rs[4] = self.rng.get_stream();
+        let wp = self.rng.get_word_pos();
+        rs[5] = wp as u64;
+        rs[6] = (wp >> 64) as u64;
+        w.u64("rng.state", &[7], &rs);
+        w.u64(
+            "counters",
+            &[8],
+            &[
+                self.step,
+                self.episodes,
+                self.resets,
+                rb.head as u64,
+                rb.len as u64,
+                a.actor_opt.t,
+                a.critic_opt.t,
+                self.curve.len() as u64,
+            ],
+        );
+        w.f64("env.episode_actions", &[self.episode_actions.len()], &self.episode_actions);
+        w.f64("env.obs_raw", &[8], &self.obs.raw);
+        let rr: Vec<f64> = self.recent_returns.iter().copied().collect();
+        w.f64("train.recent_returns", &[rr.len()], &rr);
+        w.f64(
+            "train.scalars",
+            &[6],
+            &[
+                self.episode_return,
+                self.noise.state,
+                self.stat_sums[0],
+                self.stat_sums[1],
+                self.stat_sums[2],
+                self.elapsed_s,
+            ],
+        );
+        w.metadata.insert("format".into(), CHECKPOINT_FORMAT.into());
+        w.metadata.insert("config".into(), self.cfg.to_toml());
+        w.metadata.insert("seed".into(), self.seed.to_string());
+        w.metadata.insert("step".into(), self.step.to_string());
+        w.metadata.insert(
+            "curve".into(),
+            serde_json::to_string(&self.curve).map_err(|e| err(e.to_string()))?,
+        );
+        let bytes = w.serialize().map_err(err)?;
+        rlshap_nn::model::write_atomic(path, &bytes).map_err(err)
+    }
+
+    /// Restores a run from a checkpoint. The configuration is the checkpoint's own.
+    pub fn load_checkpoint(path: &Path) -> Result<Self, TrainError> {
+        let err = |problem: String| TrainError::Checkpoint {
+            path: path.to_path_buf(),
+            problem,
+        };
+        let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+        let r = TensorReader::parse(&bytes).map_err(err)?;
+        let meta = |k: &str| {
+            r.metadata
+                .get(k)
+                .cloned()
+                .ok_or_else(|| err(format!("metadata key '{k}' is missing")))
+        };
+        let fmt = meta("format")?;
+        if fmt != CHECKPOINT_FORMAT {
+            return Err(err(format!(
+                "format '{fmt}' is not a training checkpoint ({CHECKPOINT_FORMAT})"
+            )));
+        }
+        let cfg = Config::from_toml(&meta("config")?)
+            .map_err(|e| err(format!("stored config: {e}")))?;
+        let seed: u64 = meta("seed")?
+            .parse()
+            .map_err(|e| err(format!("seed: {e}")))?;
+        // Shapes come from a fresh agent built from the config.
+        let mut tmp_rng = ChaCha8Rng::seed_from_u64(0);
+        let fresh = Agent::new(OBS_DIM, &cfg.agent, &mut tmp_rng);
+        let actor = get_mlp(&r, "actor", &fresh.actor).map_err(err)?;
+        let critic = get_mlp(&r, "critic", &fresh.critic).map_err(err)?;
+        let actor_target = get_mlp(&r, "actor_target", &fresh.actor).map_err(err)?;
+        let critic_target = get_mlp(&r, "critic_target", &fresh.critic).map_err(err)?;
+        let c = r.u64("counters", Some(&[8])).map_err(err)?.1;
+        let mut ao = Adam::new(&actor, cfg.agent.actor_lr);
+        ao.m = get_grads(&r, "actor_opt.m", &actor).map_err(err)?;
+        ao.v = get_grads(&r, "actor_opt.v", &actor).map_err(err)?;
+        ao.t = c[5];
+        let mut co = Adam::new(&critic, cfg.agent.critic_lr);
+        co.m = get_grads(&r, "critic_opt.m", &critic).map_err(err)?;
+        co.v = get_grads(&r, "critic_opt.v", &critic).map_err(err)?;
+        co.t = c[6];
+        let agent = Agent::from_parts(
+            OBS_DIM,
+            &cfg.agent,
+            actor,
+            critic,
+            actor_target,
+            critic_target,
+            Some((ao, co)),
+        );
+        if !agent.is_finite() {
+            return Err(err("networks contain NaN or infinity".into()));
+        }
+        let rs = r.u64("rng.state", Some(&[7])).map_err(err)?.1;
+        let mut seed_bytes = [0u8; 32];
+        for i in 0..4 {
+            seed_bytes[i * 8..(i + 1) * 8].copy_from_slice(&rs[i].to_le_bytes());
+        }
+        let mut rng = ChaCha8Rng::from_seed(seed_bytes);
+        rng.set_stream(rs[4]);
+        rng.set_word_pos((rs[5] as u128) | ((rs[6] as u128) << 64));
+
+        let mut t = Trainer::with_agent(cfg, seed, agent, rng);
+        let (len, head) = (c[4] as usize, c[3] as usize);
+        if len > t.buffer.capacity || head >= t.buffer.capacity.max(1) {
+            return Err(err(format!("replay buffer counters {head}/{len} out of range")));
+        }
+        let rb = &mut t.buffer;
+        rb.obs = r.f32("replay.obs", Some(&[len, OBS_DIM])).map_err(err)?.1;
+        rb.next_obs = r.f32("replay.next_obs", Some(&[len, OBS_DIM])).map_err(err)?.1;
+        rb.act = r.f32("replay.act", Some(&[len])).map_err(err)?.1;
+        rb.rew = r.f32("replay.rew", Some(&[len])).map_err(err)?.1;
+        rb.done = r.f32("replay.done", Some(&[len])).map_err(err)?.1;
+        rb.len = len;
+        rb.head = head;
+        t.step = c[0];
+        t.episodes = c[1];
+        // Rebuild the environment: the same resets, then the current episode's actions.
+        let resets = c[2];
+        let actions = r.f64("env.episode_actions", None).map_err(err)?.1;
+        let mut env = Env::random(seed, EnvConfig::default());
+        let mut obs = env.reset();
+        for _ in 1..resets {
+            obs = env.reset();
+        }
+        for &a in &actions {
+            obs = env.step(a).obs;
+        }
+        let stored = r.f64("env.obs_raw", Some(&[8])).map_err(err)?.1;
+        if stored.as_slice() != obs.raw.as_slice() {
+            return Err(err("environment replay does not reproduce the stored state".into()));
+        }
+        t.env = env;
+        t.obs = obs;
+        normalize(&t.obs, &mut t.obs_norm);
+        t.resets = resets;
+        t.episode_actions = actions;
+        t.recent_returns = r
+            .f64("train.recent_returns", None)
+            .map_err(err)?
+            .1
+            .into_iter()
+            .collect();
+        let sc = r.f64("train.scalars", Some(&[6])).map_err(err)?.1;
+        t.episode_return = sc[0];
+        t.noise = Noise::new(t.cfg.noise.kind, t.cfg.noise.theta);
+        if t.cfg.noise.kind == NoiseKind::Ou {
+            t.noise.state = sc[1];
+        }
+        t.stat_sums = [sc[2], sc[3], sc[4]];
+        t.elapsed_s = sc[5];
+        t.curve = serde_json::from_str(&meta("curve")?).map_err(|e| err(format!("curve: {e}")))?;
+        if r.has("best.info") {
+            let info = r.f64("best.info", Some(&[2])).map_err(err)?.1;
+            t.best = Some(Best {
+                step: info[0] as u64,
+                eval_mean_return: info[1],
+                actor: get_mlp(&r, "best", &t.agent.actor).map_err(err)?,
+            });
+        }
+        Ok(t)
+    }
+}
+
+/// `k` states visited by `actor` on random tracks (seed `seed`), raw units, drawn without
+/// replacement from all states of as many episodes as needed (at least `k` states).
+pub fn collect_background(actor: &Mlp<f32>, seed: u64, k: usize) -> Option<Background> {
+    if k == 0 {
+        return None;
+    }
+    let mut env = Env::random(seed, EnvConfig::default());
+    let mut policy = actor_policy(actor);
+    let mut states: Vec<[f64; OBS_DIM]> = Vec::new();
+    let mut episodes = 0;
+    while states.len() < k.max(1000) && episodes < 100 {
+        let mut obs = env.reset();
+        episodes += 1;
+        loop {
+            states.push(obs.actor_raw());
+            let s = env.step(policy(&obs));
+            obs = s.obs;
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // Partial Fisher–Yates.
+    let k = k.min(states.len());
+    for i in 0..k {
+        let j = rng.random_range(i..states.len());
+        states.swap(i, j);
+    }
+    Some(Background {
+        n_features: OBS_DIM,
+        states: states[..k].iter().flatten().copied().collect(),
+        weights: None,
+    })
+}
+
+fn put_mlp(w: &mut TensorWriter, prefix: &str, m: &Mlp<f32>) {
+    for (i, l) in m.layers.iter().enumerate() {
+        // Raw storage: row-major [in, out].
+        w.f32(
+            &format!("{prefix}.{i}.weight"),
+            &[l.n_in(), l.n_out()],
+            l.weight.as_slice(),
+        );
+        w.f32(&format!("{prefix}.{i}.bias"), &[l.n_out()], l.bias.as_slice());
+    }
+}
+
+fn get_mlp(r: &TensorReader<'_>, prefix: &str, like: &Mlp<f32>) -> Result<Mlp<f32>, String> {
+    let mut m = like.clone();
+    for (i, l) in m.layers.iter_mut().enumerate() {
+        let (n_in, n_out) = (l.n_in(), l.n_out());
+        let w = r.f32(&format!("{prefix}.{i}.weight"), Some(&[n_in, n_out]))?.1;
+        let b = r.f32(&format!("{prefix}.{i}.bias"), Some(&[n_out]))?.1;
+        l.weight.as_mut_slice().copy_from_slice(&w);
+        l.bias.as_mut_slice().copy_from_slice(&b);
+    }
+    Ok(m)
+}
+
+fn put_grads(w: &mut TensorWriter, prefix: &str, g: &Grads<f32>, like: &Mlp<f32>) {
+    for (i, l) in like.layers.iter().enumerate() {
+        w.f32(&format!("{prefix}.{i}.weight"), &[l.n_in(), l.n_out()], &g.weight[i]);
+        w.f32(&format!("{prefix}.{i}.bias"), &[l.n_out()], &g.bias[i]);
+    }
+}
+
+fn get_grads(r: &TensorReader<'_>, prefix: &str, like: &Mlp<f32>) -> Result<Grads<f32>, String> {
+    let mut g = Grads::zeros_like(like);
+    for (i, l) in like.layers.iter().enumerate() {
+        g.weight[i] = r
+            .f32(&format!("{prefix}.{i}.weight"), Some(&[l.n_in(), l.n_out()]))?
+            .1;
+        g.bias[i] = r.f32(&format!("{prefix}.{i}.bias"), Some(&[l.n_out()]))?.1;
+    }
+    Ok(g)
+}
