@@ -18,6 +18,7 @@ pub struct Joiner<P> {
     capacity: usize,
     evicted: u64,
     done_upto: Option<StepKey>,
+    dedup: bool,
 }
 
 impl<P: Default> Joiner<P> {
@@ -27,19 +28,29 @@ impl<P: Default> Joiner<P> {
             capacity: capacity.max(1),
             evicted: 0,
             done_upto: None,
+            dedup: true,
+        }
+    }
+
+    /// A joiner that completes a step again when all its parts arrive again (a re-sent state
+    /// must be answered again).
+    pub fn without_dedup(capacity: usize) -> Self {
+        Joiner {
+            dedup: false,
+            ..Self::new(capacity)
         }
     }
 
     /// Updates the parts of `key` with `f`; returns the parts once `complete` holds (and forgets
     /// the key). Steps at or before the newest completed one are ignored (duplicates, e.g. a
-    /// re-sent state), so each step completes at most once.
+    /// re-sent state), so each step completes at most once (unless built `without_dedup`).
     pub fn offer(
         &mut self,
         key: StepKey,
         f: impl FnOnce(&mut P),
         complete: impl Fn(&P) -> bool,
     ) -> Option<P> {
-        if self.done_upto.is_some_and(|d| key <= d) {
+        if self.dedup && self.done_upto.is_some_and(|d| key <= d) {
             return None;
         }
         let parts = self.pending.entry(key).or_default();
@@ -110,6 +121,16 @@ mod tests {
         assert_eq!(j.offer(k(0), |p| p.a = Some(1), done), None);
         assert_eq!(j.offer(k(0), |p| p.b = Some(1), done), None);
         assert_eq!(j.pending(), 0);
+    }
+
+    #[test]
+    fn without_dedup_completes_again() {
+        let mut j: Joiner<Two> = Joiner::without_dedup(8);
+        let done = |p: &Two| p.a.is_some() && p.b.is_some();
+        for _ in 0..2 {
+            assert!(j.offer(k(3), |p| p.a = Some(1), done).is_none());
+            assert!(j.offer(k(3), |p| p.b = Some(1), done).is_some());
+        }
     }
 
     #[test]

@@ -3,8 +3,10 @@
 //! joining by step, logging and shutdown.
 
 pub mod diag;
+pub mod features;
 pub mod join;
 pub mod logging;
+pub mod model;
 pub mod qos;
 pub mod ros;
 pub mod shutdown;

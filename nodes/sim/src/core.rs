@@ -30,14 +30,25 @@ pub struct SimCore {
 impl SimCore {
     /// `episodes` ≥ 1 episodes; the first starts immediately.
     pub fn new(env: Env, episodes: u32) -> SimCore {
-        let mut core = SimCore { env, episodes: episodes.max(1), episode: 0, ticks: 0, last: None, returns: Vec::new(), ret: 0.0 };
+        let mut core = SimCore {
+            env,
+            episodes: episodes.max(1),
+            episode: 0,
+            ticks: 0,
+            last: None,
+            returns: Vec::new(),
+            ret: 0.0,
+        };
         core.env.reset();
         core
     }
 
     /// The step whose command is awaited.
     pub fn key(&self) -> StepKey {
-        StepKey { episode: self.episode, step: self.env.state().steps }
+        StepKey {
+            episode: self.episode,
+            step: self.env.state().steps,
+        }
     }
 
     /// Whether the current episode has ended (the last published state is terminal).
@@ -94,8 +105,13 @@ impl SimCore {
     pub fn outputs(&self) -> Outputs {
         let st = self.env.state();
         let sensor = self.env.sensor();
-        let header = Header { stamp: self.stamp(), frame_id: "route".into() };
-        let (reward, terms) = self.last.map_or((0.0, Default::default()), |s| (s.reward, s.terms));
+        let header = Header {
+            stamp: self.stamp(),
+            frame_id: "route".into(),
+        };
+        let (reward, terms) = self
+            .last
+            .map_or((0.0, Default::default()), |s| (s.reward, s.terms));
         let power = self.last.map_or(0.0, |s| s.info.power_kw);
         let state = VehicleState {
             header: header.clone(),
@@ -129,7 +145,13 @@ impl SimCore {
             future_distance_2: sensor.future_distances[1],
             horizon: SENSOR_RANGE,
         };
-        Outputs { state, preview, clock: Clock { clock: self.stamp() } }
+        Outputs {
+            state,
+            preview,
+            clock: Clock {
+                clock: self.stamp(),
+            },
+        }
     }
 }
 
@@ -140,11 +162,20 @@ mod tests {
 
     #[test]
     fn episodes_steps_and_monotonic_stamps() {
-        let cfg = EnvConfig { max_episode_steps: 3, ..EnvConfig::default() };
+        let cfg = EnvConfig {
+            max_episode_steps: 3,
+            ..EnvConfig::default()
+        };
         let mut core = SimCore::new(Env::fixed(Track::preset("paper").unwrap(), cfg), 2);
         let o = core.outputs();
-        assert_eq!((o.state.episode, o.state.step, o.clock.clock.to_nanos()), (0, 0, 0));
-        assert_eq!(o.preview.current_limit, Track::preset("paper").unwrap().limits()[0]);
+        assert_eq!(
+            (o.state.episode, o.state.step, o.clock.clock.to_nanos()),
+            (0, 0, 0)
+        );
+        assert_eq!(
+            o.preview.current_limit,
+            Track::preset("paper").unwrap().limits()[0]
+        );
         let mut stamps = vec![o.clock.clock];
         for _ in 0..3 {
             stamps.push(core.apply(1.0).clock.clock);

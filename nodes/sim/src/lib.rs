@@ -12,14 +12,16 @@ pub mod core;
 use crate::core::{Outputs, SimCore};
 use anyhow::{bail, Result};
 use clap::{Parser, ValueEnum};
-use ros2_client::ros2::LogLevel;
-use ros2_client::Publisher;
-use rlshap_msgs::{AccelerationCommand, Clock, DiagnosticArray, DiagnosticStatus, SpeedLimitPreview, VehicleState};
+use rlshap_msgs::{
+    AccelerationCommand, Clock, DiagnosticArray, DiagnosticStatus, SpeedLimitPreview, VehicleState,
+};
 use rlshap_node::diag::Diag;
 use rlshap_node::qos::{clock_profile, diagnostics_profile};
 use rlshap_node::shutdown::Shutdown;
 use rlshap_node::{QosArgs, RosNode, Sub, Topics, WaitSet};
 use rlshap_sim::{EnvConfig, TrackSource};
+use ros2_client::ros2::LogLevel;
+use ros2_client::Publisher;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -117,8 +119,12 @@ impl Io {
         // Clock first, so a subscriber using sim time has it before the data.
         for r in [
             self.clock.publish(o.clock).map_err(|e| format!("{e:?}")),
-            self.preview.publish(o.preview.clone()).map_err(|e| format!("{e:?}")),
-            self.state.publish(o.state.clone()).map_err(|e| format!("{e:?}")),
+            self.preview
+                .publish(o.preview.clone())
+                .map_err(|e| format!("{e:?}")),
+            self.state
+                .publish(o.state.clone())
+                .map_err(|e| format!("{e:?}")),
         ] {
             if let Err(e) = r {
                 tracing::warn!("publish failed: {e}");
@@ -142,7 +148,10 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     }
     let topics = Topics::new(&args.namespace).map_err(anyhow::Error::msg)?;
     let source = args.track_source();
-    let cfg = EnvConfig { max_episode_steps: args.max_steps, ..EnvConfig::default() };
+    let cfg = EnvConfig {
+        max_episode_steps: args.max_steps,
+        ..EnvConfig::default()
+    };
     let env = source.env(cfg).map_err(anyhow::Error::msg)?;
     let mut core = SimCore::new(env, args.episodes);
 
@@ -155,7 +164,15 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let mut commands = ros.subscription::<AccelerationCommand>(&topics.command, &qos)?;
     let mut waitset = WaitSet::new()?;
     waitset.add(&mut commands, 0)?;
-    let mut io = Io { ros, state, preview, clock, diag, commands, waitset };
+    let mut io = Io {
+        ros,
+        state,
+        preview,
+        clock,
+        diag,
+        commands,
+        waitset,
+    };
 
     // Wait for the policy and the consumers, so the first state is not published into the void.
     let timeout = Duration::from_secs_f64(args.match_timeout_s.max(0.0));
@@ -172,7 +189,15 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     }
     // Let the peers' side of the match settle before the first sample.
     std::thread::sleep(Duration::from_millis(300));
-    io.ros.log(LogLevel::Info, &format!("driving {} episode(s) on {} in {:?} mode", args.episodes, source.describe(), args.mode));
+    io.ros.log(
+        LogLevel::Info,
+        &format!(
+            "driving {} episode(s) on {} in {:?} mode",
+            args.episodes,
+            source.describe(),
+            args.mode
+        ),
+    );
 
     let mut n = Counters::default();
     match args.mode {
@@ -184,13 +209,26 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         core.returns().len(), core.returns(), n.ignored, n.invalid, n.resends, n.timeouts
     );
     io.ros.log(LogLevel::Info, &summary);
-    publish_diag(&io, &core, &n, if shutdown.requested() && !core.finished() { "stopped" } else { "finished" });
+    publish_diag(
+        &io,
+        &core,
+        &n,
+        if shutdown.requested() && !core.finished() {
+            "stopped"
+        } else {
+            "finished"
+        },
+    );
     std::thread::sleep(Duration::from_millis(args.linger_ms));
     Ok(())
 }
 
 fn publish_diag(io: &Io, core: &SimCore, n: &Counters, message: &str) {
-    let level = if n.timeouts > 0 || n.invalid > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK };
+    let level = if n.timeouts > 0 || n.invalid > 0 {
+        DiagnosticStatus::WARN
+    } else {
+        DiagnosticStatus::OK
+    };
     let d = Diag::new("sim_node")
         .level(level, message)
         .value("episode", core.episode())
@@ -212,12 +250,19 @@ fn matching_command(io: &mut Io, core: &SimCore, n: &mut Counters) -> Option<f64
     for (c, _) in io.commands.drain() {
         if c.episode != key.episode || c.step != key.step {
             n.ignored += 1;
-            tracing::debug!(episode = c.episode, step = c.step, "ignoring a command for another step");
+            tracing::debug!(
+                episode = c.episode,
+                step = c.step,
+                "ignoring a command for another step"
+            );
             continue;
         }
         if !c.action.is_finite() {
             n.invalid += 1;
-            io.ros.log(LogLevel::Warn, &format!("ignoring a non-finite command for step {}", c.step));
+            io.ros.log(
+                LogLevel::Warn,
+                &format!("ignoring a non-finite command for step {}", c.step),
+            );
             continue;
         }
         found = Some(c.action.clamp(-1.0, 1.0));
@@ -237,7 +282,12 @@ fn lockstep(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
             current = core.apply(action);
             io.publish(&current);
             if core.episode_over() {
-                let msg = format!("episode {} ended at step {} ({:.1} m)", core.episode(), current.state.step, current.state.position);
+                let msg = format!(
+                    "episode {} ended at step {} ({:.1} m)",
+                    core.episode(),
+                    current.state.step,
+                    current.state.position
+                );
                 io.ros.log(LogLevel::Info, &msg);
                 publish_diag(io, core, n, "episode ended");
                 if core.finished() {
@@ -249,7 +299,10 @@ fn lockstep(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
             sent_at = Instant::now();
         } else if sent_at.elapsed() >= resend {
             n.resends += 1;
-            tracing::info!(step = current.state.step, "no command yet: re-sending the current state");
+            tracing::info!(
+                step = current.state.step,
+                "no command yet: re-sending the current state"
+            );
             io.publish(&current);
             sent_at = Instant::now();
         }
@@ -276,7 +329,8 @@ fn realtime(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
     while !shutdown.requested() {
         let now = Instant::now();
         if now < next_tick {
-            io.waitset.wait((next_tick - now).min(Duration::from_millis(20)));
+            io.waitset
+                .wait((next_tick - now).min(Duration::from_millis(20)));
             if let Some(a) = matching_command(io, core, n) {
                 latest = Some((a, Instant::now()));
             }
@@ -294,7 +348,14 @@ fn realtime(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
             _ => {
                 n.timeouts += 1;
                 if !in_timeout {
-                    io.ros.log(LogLevel::Warn, &format!("no valid command for {} ms: {:?}", timeout.as_millis(), args.timeout_action));
+                    io.ros.log(
+                        LogLevel::Warn,
+                        &format!(
+                            "no valid command for {} ms: {:?}",
+                            timeout.as_millis(),
+                            args.timeout_action
+                        ),
+                    );
                     in_timeout = true;
                 }
                 fallback
@@ -303,7 +364,14 @@ fn realtime(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
         current = core.apply(action);
         io.publish(&current);
         if core.episode_over() {
-            io.ros.log(LogLevel::Info, &format!("episode {} ended at step {}", core.episode(), current.state.step));
+            io.ros.log(
+                LogLevel::Info,
+                &format!(
+                    "episode {} ended at step {}",
+                    core.episode(),
+                    current.state.step
+                ),
+            );
             if core.finished() {
                 return;
             }
@@ -312,7 +380,16 @@ fn realtime(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
             latest = None;
         }
         if last_diag.elapsed() >= Duration::from_secs(1) {
-            publish_diag(io, core, n, if in_timeout { "command timeout" } else { "running" });
+            publish_diag(
+                io,
+                core,
+                n,
+                if in_timeout {
+                    "command timeout"
+                } else {
+                    "running"
+                },
+            );
             last_diag = Instant::now();
         }
     }

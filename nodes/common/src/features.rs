@@ -1,0 +1,44 @@
+//! The actor's input features read from the suite's messages, in the model's own order.
+
+use anyhow::{anyhow, Result};
+use rlshap_msgs::{SpeedLimitPreview, VehicleState};
+use rlshap_sim::Feature;
+
+/// Resolves a model's feature names to simulator features; an unknown name is an error.
+pub fn resolve(names: &[String]) -> Result<Vec<Feature>> {
+    names
+        .iter()
+        .map(|n| {
+            Feature::from_name(n).ok_or_else(|| {
+                anyhow!("the model asks for feature '{n}', which the simulator does not provide")
+            })
+        })
+        .collect()
+}
+
+/// The raw value of one feature from a state and its preview.
+pub fn value(f: Feature, s: &VehicleState, p: &SpeedLimitPreview) -> f64 {
+    match f {
+        Feature::Velocity => s.velocity,
+        Feature::PrevAcceleration => s.prev_acceleration,
+        Feature::CurrentSpeedLimit => p.current_limit,
+        Feature::FutureSpeedLimit1 => p.future_limit_1,
+        Feature::FutureSpeedLimit2 => p.future_limit_2,
+        Feature::FutureDistance1 => p.future_distance_1,
+        Feature::FutureDistance2 => p.future_distance_2,
+        Feature::EnergyFactor => s.energy_factor,
+    }
+}
+
+/// All raw values in order; `Err` names the first non-finite feature.
+pub fn values(
+    features: &[Feature],
+    s: &VehicleState,
+    p: &SpeedLimitPreview,
+) -> Result<Vec<f64>, String> {
+    let v: Vec<f64> = features.iter().map(|&f| value(f, s, p)).collect();
+    match features.iter().zip(&v).find(|(_, x)| !x.is_finite()) {
+        Some((f, x)) => Err(format!("feature {} is {x}", f.name())),
+        None => Ok(v),
+    }
+}

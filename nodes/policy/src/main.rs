@@ -1,0 +1,17 @@
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = rlshap_policy_node::Args::parse();
+    rlshap_node::logging::init("policy_node");
+    let result = rlshap_node::shutdown::Shutdown::install()
+        .map_err(anyhow::Error::from)
+        .and_then(|sd| rlshap_policy_node::run(args, sd));
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("policy_node: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
