@@ -137,14 +137,15 @@ impl BackgroundSet {
             return Ok(self.clone());
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let dist2 = |a: &[f64], b: &[f64]| -> f64 {
-            a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
-        };
+        let dist2 =
+            |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum() };
         // k-means++: first centre by weight, then by weight × squared distance.
         let mut centres: Vec<f64> = Vec::with_capacity(k * d);
         let first = sample_index(&self.weights, &mut rng);
         centres.extend_from_slice(self.row(first));
-        let mut best: Vec<f64> = (0..n).map(|i| dist2(self.row(i), self.row(first))).collect();
+        let mut best: Vec<f64> = (0..n)
+            .map(|i| dist2(self.row(i), self.row(first)))
+            .collect();
         while centres.len() < k * d {
             let score: Vec<f64> = best.iter().zip(&self.weights).map(|(a, w)| a * w).collect();
             if score.iter().sum::<f64>() <= 0.0 {
@@ -287,7 +288,11 @@ mod tests {
         ));
         assert!(matches!(
             BackgroundSet::new(2, vec![1.0, f64::NAN], None),
-            Err(ShapError::NonFinite { row: 0, feature: 1, .. })
+            Err(ShapError::NonFinite {
+                row: 0,
+                feature: 1,
+                ..
+            })
         ));
         assert!(matches!(
             BackgroundSet::new(1, vec![1.0, 2.0], Some(vec![0.0, 0.0])),
@@ -307,8 +312,8 @@ mod tests {
 
     #[test]
     fn weights_are_normalized_and_mean_is_weighted() {
-        let b = BackgroundSet::new(2, vec![0.0, 1.0, 4.0, 3.0], Some(vec![3.0, 1.0]))
-            .expect("valid");
+        let b =
+            BackgroundSet::new(2, vec![0.0, 1.0, 4.0, 3.0], Some(vec![3.0, 1.0])).expect("valid");
         assert_eq!(b.weights(), &[0.75, 0.25]);
         assert_eq!(b.mean(), vec![1.0, 1.5]);
         assert!(!b.is_uniform());

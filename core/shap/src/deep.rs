@@ -140,7 +140,7 @@ impl<T: Scalar> DeepExplainer<T> {
         // Multipliers of the output w.r.t. the last pre-activation, one per background row.
         let last = n_layers - 1;
         s.g.clear();
-        s.g.resize(k, T::zero());
+        s.g.resize(k, T::one());
         self.rescale_into(last, &s.zx[last], &s.ax[last], &mut s.g);
         // Backward through layers last..1: g_a(l−1) = g_z(l)·W_l, then × rescale of layer l−1.
         for l in (1..n_layers).rev() {

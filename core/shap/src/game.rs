@@ -4,7 +4,7 @@
 use crate::background::check_finite;
 use crate::{BackgroundSet, ShapError};
 use rayon::prelude::*;
-use rlshap_nn::{Mlp, Scalar};
+use rlshap_nn::{Activation, Mlp, Scalar};
 
 /// A scalar function `f: R^M → R`, the thing explained (for the actor: its action after tanh).
 pub trait Model: Sync {
@@ -69,8 +69,8 @@ pub trait Game: Sync {
 }
 
 /// Default number of (coalition, background row) rows pushed through the network at once:
-/// a 128×256 f32 activation block (128 KiB) plus a 256×256 weight matrix stay in L2.
-pub const DEFAULT_BLOCK_ROWS: usize = 128;
+/// a 256×256 f32 activation block (256 KiB) plus a 256×256 weight matrix stay in L2.
+pub const DEFAULT_BLOCK_ROWS: usize = 256;
 
 /// Checks that `net` is a usable scalar network: layers chain, one output, finite parameters.
 pub fn check_mlp<T: Scalar>(net: &Mlp<T>) -> Result<(), ShapError> {
@@ -201,6 +201,7 @@ pub struct MlpGame<T: Scalar> {
     f_bg: Vec<f64>,
     v_empty: f64,
     block_rows: usize,
+    use_table: bool,
 }
 
 impl<T: Scalar> MlpGame<T> {
@@ -228,7 +229,11 @@ impl<T: Scalar> MlpGame<T> {
             T::one(),
             &mut z1_bg,
         );
-        let f_bg: Vec<f64> = net.forward_batch(&bg_t, k).iter().map(|v| v.to_f64()).collect();
+        let f_bg: Vec<f64> = net
+            .forward_batch(&bg_t, k)
+            .iter()
+            .map(|v| v.to_f64())
+            .collect();
         let v_empty = f_bg.iter().zip(bg.weights()).map(|(f, w)| f * w).sum();
         Ok(MlpGame {
             net: net.clone(),
@@ -238,7 +243,15 @@ impl<T: Scalar> MlpGame<T> {
             f_bg,
             v_empty,
             block_rows: DEFAULT_BLOCK_ROWS,
+            use_table: true,
         })
+    }
+
+    /// Off: evaluate complete coalition lists by the general block path too (for tests and
+    /// benchmarks of the two paths).
+    pub fn with_subset_table(mut self, on: bool) -> Self {
+        self.use_table = on;
+        self
     }
 
     /// Rows per block pushed through layers 2.. (≥ 1).
@@ -264,7 +277,9 @@ impl<T: Scalar> MlpGame<T> {
         self.net.layers.iter().map(|l| l.n_out()).max().unwrap_or(1)
     }
 
-    /// Evaluates rows `r0..r1` (row `r` = mask `r / K`, background row `r % K`).
+    /// Evaluates rows `r0..r1` (row `r` = mask `r / K`, background row `r % K`) for any mask
+    /// list: layer 1 of a row is the background row's pre-activation plus one column update per
+    /// feature of the coalition.
     #[allow(clippy::too_many_arguments)]
     fn eval_rows(
         &self,
@@ -291,28 +306,152 @@ impl<T: Scalar> MlpGame<T> {
             while bits != 0 {
                 let i = features[bits.trailing_zeros() as usize];
                 bits &= bits - 1;
-                let d = xt[i] - b[i];
-                if d != T::zero() {
-                    for (zj, wj) in z.iter_mut().zip(&w1[i * h1..(i + 1) * h1]) {
-                        *zj += d * *wj;
-                    }
+                axpy(xt[i] - b[i], &w1[i * h1..(i + 1) * h1], z);
+            }
+        }
+        activate(l1.activation, &mut cur[..rows * h1]);
+        self.tail(cur, next, rows, out);
+    }
+
+    /// Rows `1..2^m − 1` of the subset table of every background row in `ks` (all coalitions
+    /// but ∅ and the full set, in mask order): a row's layer-1 pre-activation is its parent's
+    /// (the mask without its highest bit) plus one column update, the same sums in the same
+    /// order as [`Self::eval_rows`], so both paths give identical values.
+    #[allow(clippy::too_many_arguments)]
+    fn eval_table(
+        &self,
+        xt: &[T],
+        features: &[usize],
+        ks: std::ops::Range<usize>,
+        scratch: &mut TableScratch<T>,
+        out: &mut [f64],
+    ) {
+        let m = self.net.n_inputs();
+        let l1 = &self.net.layers[0];
+        let h1 = l1.n_out();
+        let w1 = l1.weight.as_slice();
+        let n_all = 1usize << features.len();
+        let n_masks = n_all - 2;
+        let TableScratch { table, cur, next } = scratch;
+        for (g, kb) in ks.clone().enumerate() {
+            let b = &self.bg_t[kb * m..(kb + 1) * m];
+            table[..h1].copy_from_slice(&self.z1_bg[kb * h1..(kb + 1) * h1]);
+            for mask in 1..n_all - 1 {
+                let hb = usize::BITS - 1 - mask.leading_zeros();
+                let parent = mask ^ (1 << hb);
+                let i = features[hb as usize];
+                let (done, rest) = table.split_at_mut(mask * h1);
+                let z = &mut rest[..h1];
+                z.copy_from_slice(&done[parent * h1..(parent + 1) * h1]);
+                axpy(xt[i] - b[i], &w1[i * h1..(i + 1) * h1], z);
+            }
+            let dst = &mut cur[g * n_masks * h1..(g + 1) * n_masks * h1];
+            dst.copy_from_slice(&table[h1..(n_all - 1) * h1]);
+        }
+        let rows = ks.len() * n_masks;
+        activate(l1.activation, &mut cur[..rows * h1]);
+        self.tail(cur, next, rows, out);
+    }
+
+    /// Layers 2.. of `rows` rows whose layer-1 activations are in `cur`; `f` into `out`.
+    fn tail(&self, cur: &mut Vec<T>, next: &mut Vec<T>, rows: usize, out: &mut [f64]) {
+        let n_layers = self.net.layers.len();
+        let mut width = self.net.layers[0].n_out();
+        for (l, layer) in self.net.layers.iter().enumerate().skip(1) {
+            let n_out = layer.n_out();
+            if l + 1 == n_layers && n_out == 1 {
+                // Scalar output: one fused dot product per row.
+                let w = layer.weight.as_slice();
+                let b = layer.bias[0];
+                for (o, a) in out.iter_mut().zip(cur.chunks_exact(width)).take(rows) {
+                    *o = layer.activation.apply(b + dot(a, w)).to_f64();
                 }
+                return;
             }
-        }
-        if l1.activation != rlshap_nn::Activation::Identity {
-            for v in cur[..rows * h1].iter_mut() {
-                *v = l1.activation.apply(*v);
+            for r in next.chunks_exact_mut(n_out).take(rows) {
+                r.copy_from_slice(layer.bias.as_slice());
             }
-        }
-        for layer in &self.net.layers[1..] {
-            layer.forward_into(cur, rows, next);
+            T::gemm(
+                rows,
+                n_out,
+                width,
+                T::one(),
+                &cur[..rows * width],
+                false,
+                layer.weight.as_slice(),
+                false,
+                T::one(),
+                &mut next[..rows * n_out],
+            );
+            activate(layer.activation, &mut next[..rows * n_out]);
             std::mem::swap(cur, next);
+            width = n_out;
         }
-        for (o, v) in out.iter_mut().zip(cur.iter()) {
-            *o = v.to_f64();
+        for (o, v) in out.iter_mut().zip(cur.chunks_exact(width)).take(rows) {
+            *o = v[0].to_f64();
         }
     }
+
+    /// `v` for the complete mask list `1..2^m − 1` through the subset tables, in units of
+    /// consecutive background rows (about `block_rows` coalition rows per unit).
+    fn values_complete(&self, xt: &[T], features: &[usize], parallel: bool) -> Vec<f64> {
+        let k = self.bg.len();
+        let h1 = self.net.layers[0].n_out();
+        let n_all = 1usize << features.len();
+        let n_masks = n_all - 2;
+        let per_unit = (self.block_rows / n_masks).max(1);
+        let n_units = k.div_ceil(per_unit);
+        let rows_max = per_unit * n_masks;
+        let width = self.widest().max(h1) * rows_max;
+        let weights = self.bg.weights();
+        let init = || {
+            (
+                TableScratch {
+                    table: vec![T::zero(); n_all * h1],
+                    cur: vec![T::zero(); width],
+                    next: vec![T::zero(); width],
+                },
+                vec![0.0; rows_max],
+            )
+        };
+        let unit = |(scratch, out): &mut (TableScratch<T>, Vec<f64>), u: usize| -> Vec<f64> {
+            let ks = u * per_unit..k.min((u + 1) * per_unit);
+            self.eval_table(xt, features, ks.clone(), scratch, out);
+            let mut part = vec![0.0; n_masks];
+            for (g, kb) in ks.enumerate() {
+                let w = weights[kb];
+                for (p, f) in part.iter_mut().zip(&out[g * n_masks..(g + 1) * n_masks]) {
+                    *p += w * f;
+                }
+            }
+            part
+        };
+        let parts: Vec<Vec<f64>> = if parallel {
+            (0..n_units).into_par_iter().map_init(init, unit).collect()
+        } else {
+            let mut s = init();
+            (0..n_units).map(|u| unit(&mut s, u)).collect()
+        };
+        let mut v = vec![0.0; n_masks];
+        for part in parts {
+            for (a, p) in v.iter_mut().zip(part) {
+                *a += p;
+            }
+        }
+        v
+    }
 }
+
+/// Buffers of the subset-table path.
+struct TableScratch<T> {
+    table: Vec<T>,
+    cur: Vec<T>,
+    next: Vec<T>,
+}
+
+/// Largest subset table (`2^m × H1` values) kept per background row; beyond it, the general
+/// block path is used.
+const TABLE_LIMIT: usize = 1 << 18;
 
 impl<T: Scalar> Game for MlpGame<T> {
     fn n_features(&self) -> usize {
@@ -330,6 +469,14 @@ impl<T: Scalar> Game for MlpGame<T> {
     }
     fn values(&self, x: &[f64], features: &[usize], masks: &[u64], parallel: bool) -> Vec<f64> {
         let xt: Vec<T> = x.iter().map(|&v| T::from_f64_lossy(v)).collect();
+        let h1 = self.net.layers[0].n_out();
+        let ma = features.len();
+        let complete = (2..=20).contains(&ma)
+            && masks.len() == (1usize << ma) - 2
+            && masks.iter().enumerate().all(|(i, &c)| c == i as u64 + 1);
+        if complete && (1usize << ma) * h1 <= TABLE_LIMIT && self.use_table {
+            return self.values_complete(&xt, features, parallel);
+        }
         let width = self.widest() * self.block_rows;
         accumulate(
             masks.len(),
@@ -340,6 +487,51 @@ impl<T: Scalar> Game for MlpGame<T> {
             |bufs, r0, r1, out| self.eval_rows(&xt, features, masks, bufs, r0, r1, out),
         )
     }
+}
+
+/// `y += a·x` (skipped for `a = 0`).
+#[inline]
+fn axpy<T: Scalar>(a: T, x: &[T], y: &mut [T]) {
+    if a != T::zero() {
+        for (yj, xj) in y.iter_mut().zip(x) {
+            *yj += a * *xj;
+        }
+    }
+}
+
+/// Applies `act` in place, with the match outside the loop so that the loop vectorizes.
+pub(crate) fn activate<T: Scalar>(act: Activation, v: &mut [T]) {
+    match act {
+        Activation::Identity => {}
+        Activation::Relu => {
+            let zero = T::zero();
+            for x in v.iter_mut() {
+                *x = if *x > zero { *x } else { zero };
+            }
+        }
+        Activation::Tanh => {
+            for x in v.iter_mut() {
+                *x = x.tanh();
+            }
+        }
+    }
+}
+
+/// `Σ a_j b_j` with eight independent partial sums (vectorizes without fast-math).
+#[inline]
+pub(crate) fn dot<T: Scalar>(a: &[T], b: &[T]) -> T {
+    let mut acc = [T::zero(); 8];
+    let n8 = a.len().min(b.len()) / 8 * 8;
+    for (ca, cb) in a[..n8].chunks_exact(8).zip(b[..n8].chunks_exact(8)) {
+        for j in 0..8 {
+            acc[j] += ca[j] * cb[j];
+        }
+    }
+    let mut s = T::zero();
+    for (x, y) in a[n8..].iter().zip(&b[n8..]) {
+        s += *x * *y;
+    }
+    acc.iter().fold(s, |t, &v| t + v)
 }
 
 /// The game of any [`Model`]: builds the hybrid rows `(x_S, b_rest)` and evaluates them in

@@ -134,7 +134,11 @@ fn subsets_of_size(m: usize, s: usize, mut f: impl FnMut(u64)) {
 /// The coalitions (neither ∅ nor full) and their regression weights for `m ≥ 2` players.
 pub fn kernel_coalitions(m: usize, samples: usize, rng: &mut ChaCha8Rng) -> (Vec<u64>, Vec<f64>) {
     let full: u64 = if m >= 64 { u64::MAX } else { (1u64 << m) - 1 };
-    let n_all = if m >= 62 { usize::MAX } else { (1usize << m) - 2 };
+    let n_all = if m >= 62 {
+        usize::MAX
+    } else {
+        (1usize << m) - 2
+    };
     let mut masks = Vec::new();
     let mut weights = Vec::new();
     if samples >= n_all {
@@ -307,7 +311,9 @@ mod tests {
                 let mut seen = Vec::new();
                 subsets_of_size(m, s, |c| seen.push(c));
                 assert_eq!(seen.len() as f64, binomial(m, s));
-                assert!(seen.iter().all(|c| c.count_ones() as usize == s && *c < 1 << m));
+                assert!(seen
+                    .iter()
+                    .all(|c| c.count_ones() as usize == s && *c < 1 << m));
                 assert!(seen.windows(2).all(|w| w[0] < w[1]));
             }
         }

@@ -15,11 +15,11 @@
 
 mod background;
 mod deep;
+mod error;
 pub mod exact;
 mod game;
 pub mod kernel;
 pub mod states;
-mod error;
 
 pub use background::BackgroundSet;
 pub use deep::{DeepExplainer, DeepScratch, RESCALE_EPS};
@@ -63,7 +63,11 @@ pub trait Explainer: Sync {
         if m == 0 || states.len() % m != 0 {
             return Err(ShapError::FeatureCount {
                 what: "the states",
-                got: if m == 0 { states.len() } else { states.len() % m },
+                got: if m == 0 {
+                    states.len()
+                } else {
+                    states.len() % m
+                },
                 want: m,
             });
         }
@@ -88,7 +92,12 @@ pub enum Method {
 }
 
 impl Method {
-    pub const ALL: [Method; 4] = [Method::Exact, Method::Kernel, Method::Deep, Method::Baseline];
+    pub const ALL: [Method; 4] = [
+        Method::Exact,
+        Method::Kernel,
+        Method::Deep,
+        Method::Baseline,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -117,7 +126,7 @@ impl std::fmt::Display for Method {
 }
 
 /// Settings of [`build_explainer`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Options {
     /// Kernel SHAP coalition budget; `None` = [`default_samples`].
     pub samples: Option<usize>,
@@ -125,16 +134,6 @@ pub struct Options {
     pub seed: u64,
     /// Spread the coalitions of one state over the rayon pool (exact, kernel, baseline).
     pub parallel_coalitions: bool,
-}
-
-impl Default for Options {
-    fn default() -> Self {
-        Options {
-            samples: None,
-            seed: 0,
-            parallel_coalitions: false,
-        }
-    }
 }
 
 /// An explainer of `net` (one output) for `method`. `baseline` explains against one reference
@@ -146,9 +145,9 @@ pub fn build_explainer<T: Scalar>(
     opts: &Options,
 ) -> Result<Box<dyn Explainer>, ShapError> {
     Ok(match method {
-        Method::Exact => Box::new(
-            ExactExplainer::new(net, bg)?.with_parallel(opts.parallel_coalitions),
-        ),
+        Method::Exact => {
+            Box::new(ExactExplainer::new(net, bg)?.with_parallel(opts.parallel_coalitions))
+        }
         Method::Baseline => Box::new(
             ExactExplainer::baseline(net, &bg.mean())?.with_parallel(opts.parallel_coalitions),
         ),

@@ -91,7 +91,11 @@ pub enum StatesError {
     #[error("no column for model input '{feature}' (looked for {looked_for})")]
     MissingColumn { feature: String, looked_for: String },
     #[error("line {line}: {got} fields, the header has {want}")]
-    FieldCount { line: usize, got: usize, want: usize },
+    FieldCount {
+        line: usize,
+        got: usize,
+        want: usize,
+    },
     #[error("line {line}, column '{column}': '{text}' is not a number")]
     BadNumber {
         line: usize,
@@ -109,7 +113,10 @@ pub enum StatesError {
 }
 
 /// Parses a states CSV for the model inputs `features` (see the module docs).
-pub fn parse_states_csv(text: &str, features: &[FeatureColumn]) -> Result<StatesTable, StatesError> {
+pub fn parse_states_csv(
+    text: &str,
+    features: &[FeatureColumn],
+) -> Result<StatesTable, StatesError> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -123,9 +130,10 @@ pub fn parse_states_csv(text: &str, features: &[FeatureColumn]) -> Result<States
     let mut weight_col = None;
     if rollout {
         for (f, slot) in features.iter().zip(index.iter_mut()) {
-            *slot = f
-                .names()
-                .find_map(|n| cols.iter().position(|c| *c == format!("{ROLLOUT_PREFIX}{n}")));
+            *slot = f.names().find_map(|n| {
+                cols.iter()
+                    .position(|c| *c == format!("{ROLLOUT_PREFIX}{n}"))
+            });
             if slot.is_none() {
                 return Err(StatesError::MissingColumn {
                     feature: f.name.clone(),
@@ -213,7 +221,9 @@ pub fn parse_states_csv(text: &str, features: &[FeatureColumn]) -> Result<States
         }
         if let (Some(ci), Some(w)) = (weight_col, weights.as_mut()) {
             let v = number(ci).map_err(|e| match e {
-                StatesError::NonFinite { line, value, .. } => StatesError::BadWeight { line, value },
+                StatesError::NonFinite { line, value, .. } => {
+                    StatesError::BadWeight { line, value }
+                }
                 other => other,
             })?;
             if v < 0.0 {
@@ -295,7 +305,11 @@ mod tests {
         ));
         assert_eq!(
             parse_states_csv("velocity,current_limit\n1,2\n3\n", &f),
-            Err(StatesError::FieldCount { line: 3, got: 1, want: 2 })
+            Err(StatesError::FieldCount {
+                line: 3,
+                got: 1,
+                want: 2
+            })
         );
         assert!(matches!(
             parse_states_csv("velocity,current_limit\n1,NaN\n", &f),

@@ -1,0 +1,125 @@
+//! Quick per-state timings that are robust to a busy machine: the minimum over repetitions.
+//! `cargo run --release -p rlshap-shap --example timing`
+
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rlshap_nn::{Activation, Layer, Mlp};
+use rlshap_shap::{BackgroundSet, DeepExplainer, DeepScratch, ExactExplainer, Explainer};
+use std::time::Instant;
+
+const M: usize = 7;
+const K: usize = 100;
+
+fn actor(seed: u64) -> Mlp<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let widths = [M, 256, 256, 1];
+    let layers = (0..3)
+        .map(|l| {
+            let (i, o) = (widths[l], widths[l + 1]);
+            let s = 2.0 / (i as f64).sqrt();
+            Layer {
+                weight: DMatrix::from_fn(o, i, |_, _| rng.random_range(-s..s)),
+                bias: DVector::from_fn(o, |_, _| rng.random_range(-0.1..0.1)),
+                activation: if l == 2 {
+                    Activation::Tanh
+                } else {
+                    Activation::Relu
+                },
+            }
+        })
+        .collect();
+    Mlp { layers }
+}
+
+fn rows(seed: u64, n: usize) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n * M).map(|_| rng.random::<f64>()).collect()
+}
+
+/// Minimum and median seconds of `reps` runs of `f`.
+fn time(reps: usize, mut f: impl FnMut()) -> (f64, f64) {
+    let mut t: Vec<f64> = (0..reps)
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    (t[0], t[reps / 2])
+}
+
+fn main() {
+    let net = actor(1);
+    let net32 = net.cast::<f32>();
+    let bg = BackgroundSet::new(M, rows(2, K), None).expect("bg");
+    let x = rows(3, 1);
+    let reps = 40;
+    for block in [32, 64, 96, 128, 192, 256, 512, 1024] {
+        let e = ExactExplainer::new(&net32, &bg)
+            .expect("e")
+            .with_block_rows(block);
+        let (min, med) = time(reps, || {
+            std::hint::black_box(e.explain(&x).expect("x"));
+        });
+        println!(
+            "exact f32 1core block {block:5}: min {:.2} ms, median {:.2} ms",
+            min * 1e3,
+            med * 1e3
+        );
+    }
+    for block in [64, 128, 256] {
+        let e = ExactExplainer::new(&net, &bg)
+            .expect("e")
+            .with_block_rows(block);
+        let (min, med) = time(reps / 2, || {
+            std::hint::black_box(e.explain(&x).expect("x"));
+        });
+        println!(
+            "exact f64 1core block {block:5}: min {:.2} ms, median {:.2} ms",
+            min * 1e3,
+            med * 1e3
+        );
+    }
+    let e = ExactExplainer::new(&net32, &bg)
+        .expect("e")
+        .with_parallel(true);
+    let (min, med) = time(reps, || {
+        std::hint::black_box(e.explain(&x).expect("x"));
+    });
+    println!(
+        "exact f32 par coalitions: min {:.2} ms, median {:.2} ms",
+        min * 1e3,
+        med * 1e3
+    );
+    let d = DeepExplainer::new(&net32, &bg).expect("d");
+    let mut s = DeepScratch::default();
+    let (min, med) = time(2000, || {
+        std::hint::black_box(d.explain_with(&x, &mut s).expect("x"));
+    });
+    println!(
+        "deep f32 1core: min {:.3} ms, median {:.3} ms",
+        min * 1e3,
+        med * 1e3
+    );
+    let d = DeepExplainer::new(&net, &bg).expect("d");
+    let mut s = DeepScratch::default();
+    let (min, med) = time(2000, || {
+        std::hint::black_box(d.explain_with(&x, &mut s).expect("x"));
+    });
+    println!(
+        "deep f64 1core: min {:.3} ms, median {:.3} ms",
+        min * 1e3,
+        med * 1e3
+    );
+    let route = rows(4, 500);
+    let e = ExactExplainer::new(&net32, &bg).expect("e");
+    let (min, _) = time(3, || {
+        std::hint::black_box(e.explain_many(&route, true).expect("x"));
+    });
+    println!(
+        "route 500 exact f32 par states: {:.1} states/s",
+        500.0 / min
+    );
+}
