@@ -22,21 +22,32 @@ fn main() {
     for _ in 0..n {
         a.soft_update(&b, 0.001);
     }
-    println!("soft update actor: {:.1} us", s.elapsed().as_secs_f64() / n as f64 * 1e6);
+    println!(
+        "soft update actor: {:.1} us",
+        s.elapsed().as_secs_f64() / n as f64 * 1e6
+    );
     let g = rlshap_nn::Grads::zeros_like(&a);
     let mut adam = rlshap_nn::Adam::new(&a, 1e-3);
     let s = Instant::now();
     for _ in 0..n {
         adam.step(&mut a, &g);
     }
-    println!("adam actor: {:.1} us", s.elapsed().as_secs_f64() / n as f64 * 1e6);
+    println!(
+        "adam actor: {:.1} us",
+        s.elapsed().as_secs_f64() / n as f64 * 1e6
+    );
 }
 
 #[allow(dead_code)]
 fn denormals(t: &Trainer) -> (usize, usize) {
     let mut sub = 0;
     let mut all = 0;
-    for g in [&t.agent.critic_opt.v, &t.agent.critic_opt.m, &t.agent.actor_opt.v, &t.agent.actor_opt.m] {
+    for g in [
+        &t.agent.critic_opt.v,
+        &t.agent.critic_opt.m,
+        &t.agent.actor_opt.v,
+        &t.agent.actor_opt.m,
+    ] {
         for w in &g.weight {
             for x in w {
                 all += 1;

@@ -142,10 +142,15 @@ impl Agent {
     /// The two critic passes share one forward and one backward pass on a stacked batch
     /// `[(s, a); (s, μ(s))]`: parameter gradients from the first half, the action gradient
     /// from the second.
+    // Rows of the two stacked halves are addressed by index on purpose.
+    #[allow(clippy::needless_range_loop)]
     pub fn update(&mut self, b: &Batch) -> UpdateStats {
         let sc = &mut self.scratch;
         let rows = b.rows;
-        assert!(rows <= sc.batch, "minibatch larger than the configured batch size");
+        assert!(
+            rows <= sc.batch,
+            "minibatch larger than the configured batch size"
+        );
         let d = self.obs_dim;
         let w = d + 1;
         let gamma = self.gamma as f32;

@@ -102,7 +102,9 @@ pub fn evaluate_random(
     policy: &mut dyn FnMut(&Observation) -> f64,
 ) -> EvalReport {
     let mut env = Env::random(seed, EnvConfig::default());
-    let eps = (0..episodes).map(|_| run_episode(&mut env, policy)).collect();
+    let eps = (0..episodes)
+        .map(|_| run_episode(&mut env, policy))
+        .collect();
     EvalReport::from_episodes(eps)
 }
 

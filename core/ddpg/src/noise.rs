@@ -63,7 +63,10 @@ mod tests {
         let (r_g, sd_g) = lag1(NoiseKind::Gaussian);
         assert!((r_ou - 0.85).abs() < 0.03, "{r_ou}");
         // Stationary sd of OU: σ / sqrt(1 − (1−θ)²) ≈ 0.38.
-        assert!((sd_ou - 0.2 / (1.0f64 - 0.85 * 0.85).sqrt()).abs() < 0.03, "{sd_ou}");
+        assert!(
+            (sd_ou - 0.2 / (1.0f64 - 0.85 * 0.85).sqrt()).abs() < 0.03,
+            "{sd_ou}"
+        );
         assert!(r_g.abs() < 0.03 && (sd_g - 0.2).abs() < 0.01);
         let mut n = Noise::new(NoiseKind::None, 0.15);
         assert_eq!(n.sample(0.3, &mut rng), 0.0);

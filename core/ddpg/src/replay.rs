@@ -100,8 +100,7 @@ impl ReplayBuffer {
         for r in 0..batch.rows {
             let i = rng.random_range(0..self.len);
             batch.obs[r * d..(r + 1) * d].copy_from_slice(&self.obs[i * d..(i + 1) * d]);
-            batch.next_obs[r * d..(r + 1) * d]
-                .copy_from_slice(&self.next_obs[i * d..(i + 1) * d]);
+            batch.next_obs[r * d..(r + 1) * d].copy_from_slice(&self.next_obs[i * d..(i + 1) * d]);
             batch.act[r] = self.act[i];
             batch.rew[r] = self.rew[i];
             batch.done[r] = self.done[i];

@@ -198,15 +198,22 @@ impl Trainer {
             self.rng.random_range(-1.0f64..=1.0)
         } else {
             let mu = self.agent.act(&self.obs_norm) as f64;
-            let n = self.noise.sample(self.cfg.sigma_at(self.step), &mut self.rng);
+            let n = self
+                .noise
+                .sample(self.cfg.sigma_at(self.step), &mut self.rng);
             (mu + n).clamp(-1.0, 1.0)
         };
         self.episode_actions.push(a);
         let s = self.env.step(a);
         let mut next = [0.0f32; OBS_DIM];
         normalize(&s.obs, &mut next);
-        self.buffer
-            .push(&self.obs_norm, a as f32, s.reward as f32, &next, s.terminated);
+        self.buffer.push(
+            &self.obs_norm,
+            a as f32,
+            s.reward as f32,
+            &next,
+            s.terminated,
+        );
         self.step += 1;
         self.episode_return += s.reward;
         if s.terminated || s.truncated {
@@ -252,7 +259,11 @@ impl Trainer {
     /// Evaluates the current actor with the configured protocol.
     pub fn evaluate(&self) -> EvalReport {
         let t = &self.cfg.train;
-        evaluate_random(t.eval_seed, t.eval_episodes, &mut actor_policy(&self.agent.actor))
+        evaluate_random(
+            t.eval_seed,
+            t.eval_episodes,
+            &mut actor_policy(&self.agent.actor),
+        )
     }
 
     /// Evaluates now and appends a curve point; returns whether it is the best so far.
@@ -301,10 +312,7 @@ impl Trainer {
         checkpoint: Option<&Path>,
         on_event: &mut dyn FnMut(&mut Trainer, Event<'_>) -> Result<(), String>,
     ) -> Result<(), TrainError> {
-        let (ev, ck) = (
-            self.cfg.train.eval_every,
-            self.cfg.train.checkpoint_every,
-        );
+        let (ev, ck) = (self.cfg.train.eval_every, self.cfg.train.checkpoint_every);
         while self.step < until {
             self.step_once()?;
             if self.step % 100 == 0 {
@@ -381,7 +389,10 @@ impl Trainer {
                 self.cfg.train.eval_seed, self.cfg.train.eval_episodes
             ),
         );
-        put("export", format!("{:?}", self.cfg.train.export).to_lowercase());
+        put(
+            "export",
+            format!("{:?}", self.cfg.train.export).to_lowercase(),
+        );
         put("training_wall_time_s", format!("{:.0}", self.elapsed_s));
         put(
             "feature_units",
@@ -401,7 +412,10 @@ impl Trainer {
         );
         ActorModel {
             actor,
-            feature_names: ACTOR_FEATURES.iter().map(|f| f.name().to_string()).collect(),
+            feature_names: ACTOR_FEATURES
+                .iter()
+                .map(|f| f.name().to_string())
+                .collect(),
             input_min: ACTOR_FEATURES.iter().map(|f| f.bounds().0).collect(),
             input_max: ACTOR_FEATURES.iter().map(|f| f.bounds().1).collect(),
             background,
@@ -467,7 +481,11 @@ impl Trainer {
                 self.curve.len() as u64,
             ],
         );
-        w.f64("env.episode_actions", &[self.episode_actions.len()], &self.episode_actions);
+        w.f64(
+            "env.episode_actions",
+            &[self.episode_actions.len()],
+            &self.episode_actions,
+        );
         w.f64("env.obs_raw", &[8], &self.obs.raw);
         let rr: Vec<f64> = self.recent_returns.iter().copied().collect();
         w.f64("train.recent_returns", &[rr.len()], &rr);
@@ -515,8 +533,8 @@ impl Trainer {
                 "format '{fmt}' is not a training checkpoint ({CHECKPOINT_FORMAT})"
             )));
         }
-        let cfg = Config::from_toml(&meta("config")?)
-            .map_err(|e| err(format!("stored config: {e}")))?;
+        let cfg =
+            Config::from_toml(&meta("config")?).map_err(|e| err(format!("stored config: {e}")))?;
         let seed: u64 = meta("seed")?
             .parse()
             .map_err(|e| err(format!("seed: {e}")))?;
@@ -560,11 +578,16 @@ impl Trainer {
         let mut t = Trainer::with_agent(cfg, seed, agent, rng);
         let (len, head) = (c[4] as usize, c[3] as usize);
         if len > t.buffer.capacity || head >= t.buffer.capacity.max(1) {
-            return Err(err(format!("replay buffer counters {head}/{len} out of range")));
+            return Err(err(format!(
+                "replay buffer counters {head}/{len} out of range"
+            )));
         }
         let rb = &mut t.buffer;
         rb.obs = r.f32("replay.obs", Some(&[len, OBS_DIM])).map_err(err)?.1;
-        rb.next_obs = r.f32("replay.next_obs", Some(&[len, OBS_DIM])).map_err(err)?.1;
+        rb.next_obs = r
+            .f32("replay.next_obs", Some(&[len, OBS_DIM]))
+            .map_err(err)?
+            .1;
         rb.act = r.f32("replay.act", Some(&[len])).map_err(err)?.1;
         rb.rew = r.f32("replay.rew", Some(&[len])).map_err(err)?.1;
         rb.done = r.f32("replay.done", Some(&[len])).map_err(err)?.1;
@@ -585,7 +608,9 @@ impl Trainer {
         }
         let stored = r.f64("env.obs_raw", Some(&[8])).map_err(err)?.1;
         if stored.as_slice() != obs.raw.as_slice() {
-            return Err(err("environment replay does not reproduce the stored state".into()));
+            return Err(err(
+                "environment replay does not reproduce the stored state".into(),
+            ));
         }
         t.env = env;
         t.obs = obs;
@@ -663,7 +688,11 @@ fn put_mlp(w: &mut TensorWriter, prefix: &str, m: &Mlp<f32>) {
             &[l.n_in(), l.n_out()],
             l.weight.as_slice(),
         );
-        w.f32(&format!("{prefix}.{i}.bias"), &[l.n_out()], l.bias.as_slice());
+        w.f32(
+            &format!("{prefix}.{i}.bias"),
+            &[l.n_out()],
+            l.bias.as_slice(),
+        );
     }
 }
 
@@ -671,7 +700,9 @@ fn get_mlp(r: &TensorReader<'_>, prefix: &str, like: &Mlp<f32>) -> Result<Mlp<f3
     let mut m = like.clone();
     for (i, l) in m.layers.iter_mut().enumerate() {
         let (n_in, n_out) = (l.n_in(), l.n_out());
-        let w = r.f32(&format!("{prefix}.{i}.weight"), Some(&[n_in, n_out]))?.1;
+        let w = r
+            .f32(&format!("{prefix}.{i}.weight"), Some(&[n_in, n_out]))?
+            .1;
         let b = r.f32(&format!("{prefix}.{i}.bias"), Some(&[n_out]))?.1;
         l.weight.as_mut_slice().copy_from_slice(&w);
         l.bias.as_mut_slice().copy_from_slice(&b);
@@ -681,7 +712,11 @@ fn get_mlp(r: &TensorReader<'_>, prefix: &str, like: &Mlp<f32>) -> Result<Mlp<f3
 
 fn put_grads(w: &mut TensorWriter, prefix: &str, g: &Grads<f32>, like: &Mlp<f32>) {
     for (i, l) in like.layers.iter().enumerate() {
-        w.f32(&format!("{prefix}.{i}.weight"), &[l.n_in(), l.n_out()], &g.weight[i]);
+        w.f32(
+            &format!("{prefix}.{i}.weight"),
+            &[l.n_in(), l.n_out()],
+            &g.weight[i],
+        );
         w.f32(&format!("{prefix}.{i}.bias"), &[l.n_out()], &g.bias[i]);
     }
 }
@@ -690,7 +725,10 @@ fn get_grads(r: &TensorReader<'_>, prefix: &str, like: &Mlp<f32>) -> Result<Grad
     let mut g = Grads::zeros_like(like);
     for (i, l) in like.layers.iter().enumerate() {
         g.weight[i] = r
-            .f32(&format!("{prefix}.{i}.weight"), Some(&[l.n_in(), l.n_out()]))?
+            .f32(
+                &format!("{prefix}.{i}.weight"),
+                Some(&[l.n_in(), l.n_out()]),
+            )?
             .1;
         g.bias[i] = r.f32(&format!("{prefix}.{i}.bias"), Some(&[l.n_out()]))?.1;
     }

@@ -1,6 +1,8 @@
 //! Short training runs: bit-identical repetition, exact resume from a checkpoint, NaN stop,
 //! bad checkpoints, and the model export.
 
+#![allow(clippy::unwrap_used)]
+
 use rlshap_ddpg::{Config, Event, TrainError, Trainer};
 use rlshap_nn::ActorModel;
 
@@ -17,7 +19,12 @@ fn small_config() -> Config {
 
 fn weights(t: &Trainer) -> Vec<u32> {
     let mut v = Vec::new();
-    for m in [&t.agent.actor, &t.agent.critic, &t.agent.actor_target, &t.agent.critic_target] {
+    for m in [
+        &t.agent.actor,
+        &t.agent.critic,
+        &t.agent.actor_target,
+        &t.agent.critic_target,
+    ] {
         for l in &m.layers {
             v.extend(l.weight.iter().map(|x| x.to_bits()));
             v.extend(l.bias.iter().map(|x| x.to_bits()));
@@ -65,7 +72,10 @@ fn resume_continues_the_same_run_exactly() {
     // The curve differs only by the extra evaluation at the stop (step 1234).
     let steps: Vec<u64> = resumed.curve.iter().map(|p| p.step).collect();
     assert_eq!(steps, vec![1000, 1234, 2000]);
-    assert_eq!(resumed.curve[2].eval_mean_return, full.curve[1].eval_mean_return);
+    assert_eq!(
+        resumed.curve[2].eval_mean_return,
+        full.curve[1].eval_mean_return
+    );
 }
 
 #[test]
@@ -79,7 +89,10 @@ fn nan_loss_stops_with_an_error_and_keeps_the_checkpoint() {
     t.agent.critic.layers[2].bias[0] = f32::NAN;
     let e = t.train(700, Some(&ck), &mut no_events).unwrap_err();
     assert!(matches!(e, TrainError::NonFinite { step: 601, .. }), "{e}");
-    assert!(e.to_string().contains("non-finite critic loss at step 601"), "{e}");
+    assert!(
+        e.to_string().contains("non-finite critic loss at step 601"),
+        "{e}"
+    );
     assert_eq!(std::fs::read(&ck).unwrap(), good);
     // A checkpoint is never written from non-finite networks either.
     let e = t.save_checkpoint(&ck).unwrap_err();
@@ -100,7 +113,10 @@ fn bad_checkpoints_are_clear_errors() {
     let cut = dir.path().join("cut.safetensors");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
     let e = Trainer::load_checkpoint(&cut).unwrap_err().to_string();
-    assert!(e.contains("cut.safetensors") && e.contains("not a valid safetensors"), "{e}");
+    assert!(
+        e.contains("cut.safetensors") && e.contains("not a valid safetensors"),
+        "{e}"
+    );
     // A model file is not a checkpoint.
     let model = dir.path().join("m.safetensors");
     t.export_model("m").save(&model).unwrap();
@@ -121,7 +137,14 @@ fn exported_model_has_metadata_and_background() {
     assert_eq!(back.feature_names[6], "future_distance_2");
     let bg = back.background.as_ref().unwrap();
     assert_eq!((bg.len(), bg.n_features), (20, 7));
-    for k in ["config", "seed", "steps", "eval_mean_return", "rlshap_version", "architecture"] {
+    for k in [
+        "config",
+        "seed",
+        "steps",
+        "eval_mean_return",
+        "rlshap_version",
+        "architecture",
+    ] {
         assert!(back.metadata.contains_key(k), "{k}");
     }
     assert_eq!(back.metadata["seed"], "4");

@@ -16,11 +16,21 @@ fn main() {
         let t = Instant::now();
         for _ in 0..iters {
             let out: &mut [f32] = if m == h { &mut cw } else { &mut c };
-            let a: &[f32] = if ta { &x } else if m == h { &w } else { &x };
+            let a: &[f32] = if ta {
+                &x
+            } else if m == h {
+                &w
+            } else {
+                &x
+            };
             let bb: &[f32] = if ta { &x } else { &w };
             f32::gemm(m, n, k, 1.0, a, ta, bb, tb, 0.0, out);
         }
         let s = t.elapsed().as_secs_f64() / iters as f64;
-        println!("{name}: {:.1} us, {:.1} GFLOP/s", s * 1e6, 2.0 * (m * n * k) as f64 / s / 1e9);
+        println!(
+            "{name}: {:.1} us, {:.1} GFLOP/s",
+            s * 1e6,
+            2.0 * (m * n * k) as f64 / s / 1e9
+        );
     }
 }

@@ -130,7 +130,9 @@ impl ActorModel {
             let bname = format!("actor.{l}.bias");
             let (ws, w) = r.f32(&wname, None)?;
             if ws.len() != 2 {
-                return Err(format!("tensor '{wname}' has shape {ws:?}, expected 2 dimensions"));
+                return Err(format!(
+                    "tensor '{wname}' has shape {ws:?}, expected 2 dimensions"
+                ));
             }
             let (n_out, n_in) = (ws[0], ws[1]);
             if let Some(p) = n_prev {
@@ -141,17 +143,23 @@ impl ActorModel {
                 }
             }
             if i == 2 && n_out != 1 {
-                return Err(format!("tensor '{wname}' has shape {ws:?}, expected [1, {n_in}] (one action)"));
+                return Err(format!(
+                    "tensor '{wname}' has shape {ws:?}, expected [1, {n_in}] (one action)"
+                ));
             }
             if n_out == 0 || n_in == 0 {
                 return Err(format!("tensor '{wname}' has an empty shape {ws:?}"));
             }
             let (_, b) = r.f32(&bname, Some(&[n_out]))?;
             if let Some(j) = w.iter().position(|x| !x.is_finite()) {
-                return Err(format!("tensor '{wname}' has a non-finite value at element {j}"));
+                return Err(format!(
+                    "tensor '{wname}' has a non-finite value at element {j}"
+                ));
             }
             if let Some(j) = b.iter().position(|x| !x.is_finite()) {
-                return Err(format!("tensor '{bname}' has a non-finite value at element {j}"));
+                return Err(format!(
+                    "tensor '{bname}' has a non-finite value at element {j}"
+                ));
             }
             // PyTorch [out, in] row-major = column-major [in, out]; we need column-major
             // [out, in], i.e. the row-major buffer read as rows.
@@ -217,7 +225,11 @@ impl ActorModel {
                 &[l.n_out(), l.n_in()],
                 t.as_slice(),
             );
-            w.f32(&format!("actor.{name}.bias"), &[l.n_out()], l.bias.as_slice());
+            w.f32(
+                &format!("actor.{name}.bias"),
+                &[l.n_out()],
+                l.bias.as_slice(),
+            );
         }
         if let Some(bg) = &self.background {
             w.f64("background.states", &[bg.len(), bg.n_features], &bg.states);
@@ -274,11 +286,18 @@ impl ActorModel {
         }
         for (l, name) in layers.iter().zip(LAYER_NAMES) {
             if l.bias.len() != l.n_out() {
-                return Err(format!("layer {name}: bias length {} != {} outputs", l.bias.len(), l.n_out()));
+                return Err(format!(
+                    "layer {name}: bias length {} != {} outputs",
+                    l.bias.len(),
+                    l.n_out()
+                ));
             }
         }
         if self.actor.n_outputs() != 1 {
-            return Err(format!("actor has {} outputs, expected 1", self.actor.n_outputs()));
+            return Err(format!(
+                "actor has {} outputs, expected 1",
+                self.actor.n_outputs()
+            ));
         }
         if !self.actor.is_finite() {
             return Err("actor weights contain NaN or infinity".into());
@@ -320,7 +339,9 @@ impl ActorModel {
                 ));
             }
             if let Some(j) = bg.states.iter().position(|x| !x.is_finite()) {
-                return Err(format!("background.states has a non-finite value at element {j}"));
+                return Err(format!(
+                    "background.states has a non-finite value at element {j}"
+                ));
             }
             if let Some(w) = &bg.weights {
                 if w.len() != bg.len() {
@@ -366,7 +387,10 @@ impl ActorModel {
         if x.len() != self.n_inputs() {
             return f64::NAN;
         }
-        self.actor.forward(&x).first().map_or(f64::NAN, |&y| y as f64)
+        self.actor
+            .forward(&x)
+            .first()
+            .map_or(f64::NAN, |&y| y as f64)
     }
 
     /// A short stable id: the metadata `name` (or `actor`) and the first 8 hex digits of the
@@ -397,7 +421,8 @@ fn json_meta<T: serde::de::DeserializeOwned>(
     let s = meta
         .get(key)
         .ok_or_else(|| format!("metadata key '{key}' is missing"))?;
-    serde_json::from_str(s).map_err(|e| format!("metadata key '{key}' is not a valid JSON array: {e}"))
+    serde_json::from_str(s)
+        .map_err(|e| format!("metadata key '{key}' is not a valid JSON array: {e}"))
 }
 
 /// Writes `bytes` to a temporary file next to `path`, then renames it over `path`.

@@ -99,7 +99,12 @@ impl<'a> TensorReader<'a> {
             .map_err(|_| format!("tensor '{name}' is missing"))
     }
 
-    fn raw(&self, name: &str, dtype: Dtype, shape: Option<&[usize]>) -> Result<(Vec<usize>, &'a [u8]), String> {
+    fn raw(
+        &self,
+        name: &str,
+        dtype: Dtype,
+        shape: Option<&[usize]>,
+    ) -> Result<(Vec<usize>, &'a [u8]), String> {
         let v = self.view(name)?;
         if v.dtype() != dtype {
             return Err(format!(
@@ -119,7 +124,11 @@ impl<'a> TensorReader<'a> {
     }
 
     /// An f32 tensor; with `shape` it must have exactly that shape.
-    pub fn f32(&self, name: &str, shape: Option<&[usize]>) -> Result<(Vec<usize>, Vec<f32>), String> {
+    pub fn f32(
+        &self,
+        name: &str,
+        shape: Option<&[usize]>,
+    ) -> Result<(Vec<usize>, Vec<f32>), String> {
         let (s, d) = self.raw(name, Dtype::F32, shape)?;
         let v = d
             .chunks_exact(4)
@@ -129,7 +138,11 @@ impl<'a> TensorReader<'a> {
     }
 
     /// An f64 tensor; with `shape` it must have exactly that shape.
-    pub fn f64(&self, name: &str, shape: Option<&[usize]>) -> Result<(Vec<usize>, Vec<f64>), String> {
+    pub fn f64(
+        &self,
+        name: &str,
+        shape: Option<&[usize]>,
+    ) -> Result<(Vec<usize>, Vec<f64>), String> {
         let (s, d) = self.raw(name, Dtype::F64, shape)?;
         let v = d
             .chunks_exact(8)
@@ -139,7 +152,11 @@ impl<'a> TensorReader<'a> {
     }
 
     /// A u64 tensor; with `shape` it must have exactly that shape.
-    pub fn u64(&self, name: &str, shape: Option<&[usize]>) -> Result<(Vec<usize>, Vec<u64>), String> {
+    pub fn u64(
+        &self,
+        name: &str,
+        shape: Option<&[usize]>,
+    ) -> Result<(Vec<usize>, Vec<u64>), String> {
         let (s, d) = self.raw(name, Dtype::U64, shape)?;
         let v = d
             .chunks_exact(8)

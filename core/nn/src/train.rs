@@ -153,9 +153,9 @@ impl<T: Scalar> Mlp<T> {
 
     /// `true` if every weight and bias is finite.
     pub fn is_finite(&self) -> bool {
-        self.layers.iter().all(|l| {
-            l.weight.iter().all(|x| x.is_finite()) && l.bias.iter().all(|x| x.is_finite())
-        })
+        self.layers
+            .iter()
+            .all(|l| l.weight.iter().all(|x| x.is_finite()) && l.bias.iter().all(|x| x.is_finite()))
     }
 
     /// Forward pass of `rows` inputs (`x` row-major `[rows, n_in]`), keeping the activations
@@ -169,11 +169,7 @@ impl<T: Scalar> Mlp<T> {
         ws.input[..rows * n_in].copy_from_slice(&x[..rows * n_in]);
         for (i, layer) in self.layers.iter().enumerate() {
             let (before, rest) = ws.acts.split_at_mut(i);
-            let src: &[T] = if i == 0 {
-                &ws.input
-            } else {
-                &before[i - 1]
-            };
+            let src: &[T] = if i == 0 { &ws.input } else { &before[i - 1] };
             layer.forward_into(src, rows, &mut rest[0]);
         }
         ws.output()
@@ -321,6 +317,9 @@ fn mul_act_grad<T: Scalar>(a: Activation, d: &mut [T], y: &[T]) {
     }
 }
 
+/// Parameters, gradients, first and second moments of one tensor.
+type AdamSlices<'a, T> = (&'a mut [T], &'a [T], &'a mut [T], &'a mut [T]);
+
 /// Adam (Kingma & Ba) with the usual defaults `β1 = 0.9, β2 = 0.999, ε = 1e-8`, updating a
 /// network in place.
 #[derive(Debug, Clone, PartialEq)]
@@ -366,7 +365,7 @@ impl<T: Scalar> Adam<T> {
         let eps = T::from_f64_lossy(self.eps);
         let tiny = T::from_f64_lossy(1e-30);
         for (i, layer) in net.layers.iter_mut().enumerate() {
-            let params: [(&mut [T], &[T], &mut [T], &mut [T]); 2] = [
+            let params: [AdamSlices<'_, T>; 2] = [
                 (
                     layer.weight.as_mut_slice(),
                     &g.weight[i],
@@ -381,8 +380,7 @@ impl<T: Scalar> Adam<T> {
                 ),
             ];
             for (p, gr, m, v) in params {
-                for (((p, &gr), m), v) in p.iter_mut().zip(gr).zip(m.iter_mut()).zip(v.iter_mut())
-                {
+                for (((p, &gr), m), v) in p.iter_mut().zip(gr).zip(m.iter_mut()).zip(v.iter_mut()) {
                     let mi = b1 * *m + one_b1 * gr;
                     let vi = b2 * *v + one_b2 * gr * gr;
                     // Flush moments that can no longer move the parameter to zero: decaying
@@ -408,7 +406,13 @@ mod tests {
     fn adam_minimises_a_quadratic() {
         // One linear layer y = w·x + b fitted to y = 2x − 1.
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut net: Mlp<f64> = Mlp::init(&[1, 1], Activation::Relu, Activation::Identity, 0.1, &mut rng);
+        let mut net: Mlp<f64> = Mlp::init(
+            &[1, 1],
+            Activation::Relu,
+            Activation::Identity,
+            0.1,
+            &mut rng,
+        );
         let mut ws = Workspace::new(&net, 4);
         let mut g = Grads::zeros_like(&net);
         let mut adam = Adam::new(&net, 0.05);
@@ -430,8 +434,20 @@ mod tests {
     #[test]
     fn soft_update_interpolates() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let a: Mlp<f64> = Mlp::init(&[3, 4, 1], Activation::Relu, Activation::Tanh, 0.1, &mut rng);
-        let b: Mlp<f64> = Mlp::init(&[3, 4, 1], Activation::Relu, Activation::Tanh, 0.1, &mut rng);
+        let a: Mlp<f64> = Mlp::init(
+            &[3, 4, 1],
+            Activation::Relu,
+            Activation::Tanh,
+            0.1,
+            &mut rng,
+        );
+        let b: Mlp<f64> = Mlp::init(
+            &[3, 4, 1],
+            Activation::Relu,
+            Activation::Tanh,
+            0.1,
+            &mut rng,
+        );
         let mut t = a.clone();
         t.soft_update(&b, 0.25);
         let w = |m: &Mlp<f64>| m.layers[1].weight[(0, 2)];
@@ -441,7 +457,13 @@ mod tests {
     #[test]
     fn forward_ws_matches_forward_batch() {
         let mut rng = ChaCha8Rng::seed_from_u64(2);
-        let net: Mlp<f32> = Mlp::init(&[7, 16, 16, 1], Activation::Relu, Activation::Tanh, 0.3, &mut rng);
+        let net: Mlp<f32> = Mlp::init(
+            &[7, 16, 16, 1],
+            Activation::Relu,
+            Activation::Tanh,
+            0.3,
+            &mut rng,
+        );
         let x: Vec<f32> = (0..5 * 7).map(|i| (i as f32 * 0.13).sin()).collect();
         let mut ws = Workspace::new(&net, 8);
         let y = net.forward_ws(&mut ws, &x, 5).to_vec();

@@ -3,6 +3,8 @@
 //! gradient through the critic's action input. Numeric derivatives use the fourth-order
 //! central stencil `(−f(x+2h) + 8f(x+h) − 8f(x−h) + f(x−2h)) / 12h`.
 
+#![allow(clippy::unwrap_used)]
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rlshap_nn::{Activation, Grads, Mlp, Workspace};
@@ -30,7 +32,11 @@ fn check_params(net: &Mlp<f64>, g: &Grads<f64>, loss: &dyn Fn(&Mlp<f64>) -> f64)
                 loss(&p)
             });
             let e = rel_err(g.weight[li][j], num);
-            assert!(e <= TOL, "layer {li} weight {j}: analytic {} numeric {num} rel {e}", g.weight[li][j]);
+            assert!(
+                e <= TOL,
+                "layer {li} weight {j}: analytic {} numeric {num} rel {e}",
+                g.weight[li][j]
+            );
             checked += 1;
         }
         for j in 0..net.layers[li].bias.len() {
@@ -40,7 +46,11 @@ fn check_params(net: &Mlp<f64>, g: &Grads<f64>, loss: &dyn Fn(&Mlp<f64>) -> f64)
                 loss(&p)
             });
             let e = rel_err(g.bias[li][j], num);
-            assert!(e <= TOL, "layer {li} bias {j}: analytic {} numeric {num} rel {e}", g.bias[li][j]);
+            assert!(
+                e <= TOL,
+                "layer {li} bias {j}: analytic {} numeric {num} rel {e}",
+                g.bias[li][j]
+            );
             checked += 1;
         }
     }
@@ -48,18 +58,32 @@ fn check_params(net: &Mlp<f64>, g: &Grads<f64>, loss: &dyn Fn(&Mlp<f64>) -> f64)
 }
 
 fn batch(rng: &mut ChaCha8Rng, rows: usize, cols: usize) -> Vec<f64> {
-    (0..rows * cols).map(|_| rng.random_range(-1.0..1.5)).collect()
+    (0..rows * cols)
+        .map(|_| rng.random_range(-1.0..1.5))
+        .collect()
 }
 
 #[test]
 fn actor_gradients_match_finite_differences() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let net: Mlp<f64> = Mlp::init(&[7, 12, 10, 1], Activation::Relu, Activation::Tanh, 0.5, &mut rng);
+    let net: Mlp<f64> = Mlp::init(
+        &[7, 12, 10, 1],
+        Activation::Relu,
+        Activation::Tanh,
+        0.5,
+        &mut rng,
+    );
     let rows = 6;
     let x = batch(&mut rng, rows, 7);
     let c: Vec<f64> = (0..rows).map(|_| rng.random_range(-1.0..1.0)).collect();
     // loss = Σ c_r · y_r
-    let loss = |n: &Mlp<f64>| n.forward_batch(&x, rows).iter().zip(&c).map(|(y, c)| y * c).sum::<f64>();
+    let loss = |n: &Mlp<f64>| {
+        n.forward_batch(&x, rows)
+            .iter()
+            .zip(&c)
+            .map(|(y, c)| y * c)
+            .sum::<f64>()
+    };
     let mut ws = Workspace::new(&net, 8);
     net.forward_ws(&mut ws, &x, rows);
     let mut g = Grads::zeros_like(&net);
@@ -72,16 +96,30 @@ fn actor_gradients_match_finite_differences() {
         let num = stencil(|h| {
             let mut xp = x.clone();
             xp[j] += h;
-            net.forward_batch(&xp, rows).iter().zip(&c).map(|(y, c)| y * c).sum::<f64>()
+            net.forward_batch(&xp, rows)
+                .iter()
+                .zip(&c)
+                .map(|(y, c)| y * c)
+                .sum::<f64>()
         });
-        assert!(rel_err(gin[j], num) <= TOL, "input {j}: {} vs {num}", gin[j]);
+        assert!(
+            rel_err(gin[j], num) <= TOL,
+            "input {j}: {} vs {num}",
+            gin[j]
+        );
     }
 }
 
 #[test]
 fn critic_mse_gradients_match_finite_differences() {
     let mut rng = ChaCha8Rng::seed_from_u64(12);
-    let net: Mlp<f64> = Mlp::init(&[8, 12, 10, 1], Activation::Relu, Activation::Identity, 0.5, &mut rng);
+    let net: Mlp<f64> = Mlp::init(
+        &[8, 12, 10, 1],
+        Activation::Relu,
+        Activation::Identity,
+        0.5,
+        &mut rng,
+    );
     let rows = 5;
     let x = batch(&mut rng, rows, 8);
     let target: Vec<f64> = (0..rows).map(|_| rng.random_range(-3.0..3.0)).collect();
@@ -95,7 +133,11 @@ fn critic_mse_gradients_match_finite_differences() {
     };
     let mut ws = Workspace::new(&net, rows);
     let q = net.forward_ws(&mut ws, &x, rows).to_vec();
-    let d: Vec<f64> = q.iter().zip(&target).map(|(q, y)| 2.0 * (q - y) / rows as f64).collect();
+    let d: Vec<f64> = q
+        .iter()
+        .zip(&target)
+        .map(|(q, y)| 2.0 * (q - y) / rows as f64)
+        .collect();
     let mut g = Grads::zeros_like(&net);
     net.backward(&mut ws, &d, Some(&mut g), false);
     assert_eq!(check_params(&net, &g, &loss), net.n_params());
@@ -105,14 +147,34 @@ fn critic_mse_gradients_match_finite_differences() {
 fn actor_gradient_through_critic_matches_finite_differences() {
     // L(θ) = −mean_r Q([s_r, μθ(s_r)]): the DDPG actor loss.
     let mut rng = ChaCha8Rng::seed_from_u64(13);
-    let actor: Mlp<f64> = Mlp::init(&[7, 10, 9, 1], Activation::Relu, Activation::Tanh, 0.5, &mut rng);
-    let critic: Mlp<f64> = Mlp::init(&[8, 11, 10, 1], Activation::Relu, Activation::Identity, 0.5, &mut rng);
+    let actor: Mlp<f64> = Mlp::init(
+        &[7, 10, 9, 1],
+        Activation::Relu,
+        Activation::Tanh,
+        0.5,
+        &mut rng,
+    );
+    let critic: Mlp<f64> = Mlp::init(
+        &[8, 11, 10, 1],
+        Activation::Relu,
+        Activation::Identity,
+        0.5,
+        &mut rng,
+    );
     let rows = 4;
     let s = batch(&mut rng, rows, 7);
     let sa = |a: &[f64]| -> Vec<f64> {
-        (0..rows).flat_map(|r| s[r * 7..r * 7 + 7].iter().copied().chain([a[r]])).collect()
+        (0..rows)
+            .flat_map(|r| s[r * 7..r * 7 + 7].iter().copied().chain([a[r]]))
+            .collect()
     };
-    let loss = |n: &Mlp<f64>| -critic.forward_batch(&sa(&n.forward_batch(&s, rows)), rows).iter().sum::<f64>() / rows as f64;
+    let loss = |n: &Mlp<f64>| {
+        -critic
+            .forward_batch(&sa(&n.forward_batch(&s, rows)), rows)
+            .iter()
+            .sum::<f64>()
+            / rows as f64
+    };
     let mut wa = Workspace::new(&actor, rows);
     let mut wc = Workspace::new(&critic, rows);
     let a = actor.forward_ws(&mut wa, &s, rows).to_vec();

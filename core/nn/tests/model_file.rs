@@ -1,5 +1,7 @@
 //! The actor model file: round trip, the paper's actor, and every kind of bad input.
 
+#![allow(clippy::unwrap_used)]
+
 use rlshap_nn::tensor_file::{TensorReader, TensorWriter};
 use rlshap_nn::{Activation, ActorModel, Background, Mlp};
 use std::collections::BTreeMap;
@@ -12,7 +14,13 @@ fn paper_file() -> PathBuf {
 fn small_model() -> ActorModel {
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let actor: Mlp<f32> = Mlp::init(&[3, 5, 4, 1], Activation::Relu, Activation::Tanh, 0.5, &mut rng);
+    let actor: Mlp<f32> = Mlp::init(
+        &[3, 5, 4, 1],
+        Activation::Relu,
+        Activation::Tanh,
+        0.5,
+        &mut rng,
+    );
     let mut metadata = BTreeMap::new();
     metadata.insert("name".to_string(), "tiny".to_string());
     metadata.insert("seed".to_string(), "7".to_string());
@@ -35,7 +43,10 @@ fn err_of(bytes: &[u8], dir: &Path) -> String {
     std::fs::write(&p, bytes).unwrap();
     let e = ActorModel::load(&p).expect_err("must fail");
     let msg = e.to_string();
-    assert!(msg.contains("bad.safetensors"), "message names the file: {msg}");
+    assert!(
+        msg.contains("bad.safetensors"),
+        "message names the file: {msg}"
+    );
     msg
 }
 
@@ -73,13 +84,43 @@ fn paper_actor_loads_and_matches_its_readme() {
     assert_eq!(m.n_inputs(), 8);
     assert_eq!(m.feature_names[0], "velocity");
     assert_eq!(m.feature_names[7], "energy_factor");
-    assert_eq!(m.input_max, vec![37.0, 3.0, 37.0, 37.0, 37.0, 150.0, 150.0, 5.0]);
+    assert_eq!(
+        m.input_max,
+        vec![37.0, 3.0, 37.0, 37.0, 37.0, 150.0, 150.0, 5.0]
+    );
     assert!(m.background.is_none());
-    let a = m.act(&[11.392, -0.014077, 50.0 / 3.6, 50.0 / 3.6, 50.0 / 3.6, 150.0, 150.0, 1.0]);
+    let a = m.act(&[
+        11.392,
+        -0.014077,
+        50.0 / 3.6,
+        50.0 / 3.6,
+        50.0 / 3.6,
+        150.0,
+        150.0,
+        1.0,
+    ]);
     assert!((a - 0.054047).abs() < 5e-5, "{a}");
-    let a = m.act(&[24.7883, -1.27806, 120.0 / 3.6, 40.0 / 3.6, 40.0 / 3.6, 117.798, 150.0, 1.0]);
+    let a = m.act(&[
+        24.7883,
+        -1.27806,
+        120.0 / 3.6,
+        40.0 / 3.6,
+        40.0 / 3.6,
+        117.798,
+        150.0,
+        1.0,
+    ]);
     assert!((a - -0.72522).abs() < 5e-5, "{a}");
-    let a = m.act(&[0.0, 0.0, 50.0 / 3.6, 50.0 / 3.6, 50.0 / 3.6, 150.0, 150.0, 1.0]);
+    let a = m.act(&[
+        0.0,
+        0.0,
+        50.0 / 3.6,
+        50.0 / 3.6,
+        50.0 / 3.6,
+        150.0,
+        150.0,
+        1.0,
+    ]);
     assert!(a > 0.9999, "{a}");
     let mut x = [0.0; 8];
     m.normalize(&[37.0, 0.0, 0.0, 0.0, 0.0, 75.0, 300.0, 1.0], &mut x);
@@ -96,7 +137,10 @@ fn paper_actor_loads_and_matches_its_readme() {
 #[test]
 fn missing_file_is_an_error_naming_it() {
     let e = ActorModel::load(Path::new("/nonexistent/dir/model.safetensors")).unwrap_err();
-    assert!(e.to_string().contains("/nonexistent/dir/model.safetensors"), "{e}");
+    assert!(
+        e.to_string().contains("/nonexistent/dir/model.safetensors"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -112,7 +156,9 @@ fn truncated_and_garbage_files_are_errors() {
 }
 
 /// Rewrites the paper file's tensors with one change.
-fn rebuilt(change: impl Fn(&str, Vec<usize>, Vec<f32>) -> Option<(String, Vec<usize>, Vec<f32>)>) -> Vec<u8> {
+fn rebuilt(
+    change: impl Fn(&str, Vec<usize>, Vec<f32>) -> Option<(String, Vec<usize>, Vec<f32>)>,
+) -> Vec<u8> {
     let bytes = std::fs::read(paper_file()).unwrap();
     let r = TensorReader::parse(&bytes).unwrap();
     let mut w = TensorWriter::new();
@@ -138,7 +184,10 @@ fn wrong_shapes_names_and_values_are_errors() {
         }
     });
     let msg = err_of(&b, dir.path());
-    assert!(msg.contains("actor.l2.weight") && msg.contains("[256, 255]"), "{msg}");
+    assert!(
+        msg.contains("actor.l2.weight") && msg.contains("[256, 255]"),
+        "{msg}"
+    );
     // Wrong bias length.
     let b = rebuilt(|n, s, d| {
         if n == "actor.l1.bias" {
@@ -155,11 +204,18 @@ fn wrong_shapes_names_and_values_are_errors() {
     assert!(msg.contains("'actor.out.bias' is missing"), "{msg}");
     // Misnamed tensor.
     let b = rebuilt(|n, s, d| {
-        let n = if n == "actor.l1.weight" { "actor.fc1.weight" } else { n };
+        let n = if n == "actor.l1.weight" {
+            "actor.fc1.weight"
+        } else {
+            n
+        };
         Some((n.into(), s, d))
     });
     let msg = err_of(&b, dir.path());
-    assert!(msg.contains("unexpected tensor 'actor.fc1.weight'"), "{msg}");
+    assert!(
+        msg.contains("unexpected tensor 'actor.fc1.weight'"),
+        "{msg}"
+    );
     // NaN weight.
     let b = rebuilt(|n, s, mut d| {
         if n == "actor.l2.weight" {
@@ -168,7 +224,10 @@ fn wrong_shapes_names_and_values_are_errors() {
         Some((n.into(), s, d))
     });
     let msg = err_of(&b, dir.path());
-    assert!(msg.contains("actor.l2.weight") && msg.contains("non-finite"), "{msg}");
+    assert!(
+        msg.contains("actor.l2.weight") && msg.contains("non-finite"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -197,7 +256,10 @@ fn bad_metadata_is_an_error() {
     };
     let msg = err_of(&with_meta("feature_names", None), dir.path());
     assert!(msg.contains("'feature_names' is missing"), "{msg}");
-    let msg = err_of(&with_meta("feature_names", Some("[\"a\", \"b\"]")), dir.path());
+    let msg = err_of(
+        &with_meta("feature_names", Some("[\"a\", \"b\"]")),
+        dir.path(),
+    );
     assert!(msg.contains("feature_names has 2 names"), "{msg}");
     let msg = err_of(&with_meta("input_min", Some("[0, 5, 0]")), dir.path());
     assert!(msg.contains("min < max"), "{msg}");
@@ -209,6 +271,9 @@ fn bad_metadata_is_an_error() {
     m.input_min[0] = f64::NAN;
     let p = dir.path().join("out.safetensors");
     let e = m.save(&p).unwrap_err().to_string();
-    assert!(e.contains("out.safetensors") && e.contains("min < max"), "{e}");
+    assert!(
+        e.contains("out.safetensors") && e.contains("min < max"),
+        "{e}"
+    );
     assert!(!p.exists());
 }
