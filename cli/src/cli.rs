@@ -18,6 +18,10 @@ pub enum Command {
     Rollout(crate::commands::rollout::RolloutArgs),
     /// Show the suite's ROS 2 message types: names, RIHS01 hashes, ros2msg schemas.
     Msgs(crate::commands::msgs::MsgsArgs),
+    /// Train a DDPG agent on random tracks and write the actor model file.
+    Train(crate::commands::train::TrainArgs),
+    /// Evaluate an actor model file (the original protocol or a fixed route).
+    Eval(crate::commands::eval::EvalArgs),
 }
 
 #[cfg(test)]

@@ -1,5 +1,7 @@
 pub mod msgs;
 pub mod rollout;
+pub mod train;
+pub mod eval;
 
 use crate::cli::Command;
 
@@ -7,5 +9,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Rollout(a) => rollout::run(a),
         Command::Msgs(a) => msgs::run(a),
+        Command::Train(a) => train::run(a),
+        Command::Eval(a) => eval::run(a),
     }
 }
