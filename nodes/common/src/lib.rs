@@ -3,6 +3,7 @@
 //! joining by step, logging and shutdown.
 
 pub mod diag;
+pub mod explain;
 pub mod features;
 pub mod join;
 pub mod logging;

@@ -2,7 +2,7 @@
 /// `warn` for the DDS stack.
 pub fn init(node: &str) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        tracing_subscriber::EnvFilter::new("info,rustdds=warn,ros2_client=warn")
+        tracing_subscriber::EnvFilter::new("info,rustdds=error,ros2_client=warn")
     });
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)

@@ -1,0 +1,17 @@
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = rlshap_explainer_node::Args::parse();
+    rlshap_node::logging::init("explainer_node");
+    let result = rlshap_node::shutdown::Shutdown::install()
+        .map_err(anyhow::Error::from)
+        .and_then(|sd| rlshap_explainer_node::run(args, sd));
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("explainer_node: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
