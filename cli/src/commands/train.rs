@@ -205,39 +205,48 @@ fn write_curve(curve: &[CurvePoint], csv: &Path, png: &Path) -> Result<()> {
     plot_curve(curve, png).with_context(|| format!("plotting {}", png.display()))
 }
 
-/// The evaluation return against training steps, with the original SAC agent's best
-/// (−116.7) as a dashed reference line. Drawn without text (no fonts needed): x from 0 to the
-/// last step, y from the lowest return to 0; light grid lines every 100 on y.
+/// The evaluation return (blue) and the mean training-episode return (light blue) against
+/// training steps, with the original project's best SAC agent (−116.7) as a dashed red line.
+/// Text uses the DejaVu font embedded from the `dejavu` crate (no system fonts). The y axis
+/// shows [−500, 0] (lower values are drawn at the bottom edge) so the late curve stays readable.
 pub fn plot_curve(curve: &[CurvePoint], png: &Path) -> Result<()> {
     use plotters::prelude::*;
+    use std::sync::Once;
+    static FONT: Once = Once::new();
+    FONT.call_once(|| {
+        // Cannot fail for the bundled font; if it did, text would be skipped by plotters.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
     if curve.is_empty() {
         return Ok(());
     }
-    let (w, h) = (900u32, 500u32);
+    let e = |e: &dyn std::fmt::Debug| anyhow::anyhow!("{e:?}");
+    let (w, h) = (1000u32, 560u32);
     // Rendered to a temporary PNG next to the target, then renamed (atomic).
     let tmp = png.with_file_name(format!(".curve.tmp{}.png", std::process::id()));
     {
         let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        let x_max = curve.iter().map(|p| p.step).max().unwrap_or(1).max(1) as f64;
-        let y_min = curve
-            .iter()
-            .map(|p| p.eval_mean_return)
-            .filter(|r| r.is_finite())
-            .fold(-200.0f64, f64::min);
-        let y_min = (y_min / 100.0).floor() * 100.0;
-        let area = root.margin(20, 20, 20, 20);
-        let mut chart = ChartBuilder::on(&area)
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let x_max = curve.iter().map(|p| p.step).max().unwrap_or(1).max(1) as f64 / 1e6;
+        let y_min = -500.0;
+        let mut chart = ChartBuilder::on(&root)
+            .caption("DDPG on LongiControl: learning curve", ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
             .build_cartesian_2d(0.0..x_max, y_min..0.0)
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        let grid = RGBColor(225, 225, 225);
-        let mut y = y_min;
-        while y <= 0.0 {
-            chart
-                .draw_series(LineSeries::new([(0.0, y), (x_max, y)], grid))
-                .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-            y += 100.0;
-        }
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc("training steps [million]")
+            .y_desc("return")
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|x| e(&x))?;
         chart
             .draw_series(DashedLineSeries::new(
                 [(0.0, -116.7), (x_max, -116.7)],
@@ -245,22 +254,39 @@ pub fn plot_curve(curve: &[CurvePoint], png: &Path) -> Result<()> {
                 6,
                 RED.stroke_width(1),
             ))
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            .map_err(|x| e(&x))?
+            .label("original best (SAC, 2.43 M steps): -116.7")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
         let train: Vec<(f64, f64)> = curve
             .iter()
-            .filter_map(|p| p.train_return_mean.map(|r| (p.step as f64, r.max(y_min))))
+            .filter_map(|p| {
+                p.train_return_mean
+                    .map(|r| (p.step as f64 / 1e6, r.max(y_min)))
+            })
             .collect();
+        let light = RGBColor(150, 150, 230);
         chart
-            .draw_series(LineSeries::new(train, RGBColor(160, 160, 220)))
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            .draw_series(LineSeries::new(train, light))
+            .map_err(|x| e(&x))?
+            .label("training episodes (with noise), mean of last 10")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], light));
         let pts: Vec<(f64, f64)> = curve
             .iter()
-            .map(|p| (p.step as f64, p.eval_mean_return.max(y_min)))
+            .map(|p| (p.step as f64 / 1e6, p.eval_mean_return.max(y_min)))
             .collect();
         chart
             .draw_series(LineSeries::new(pts, BLUE.stroke_width(2)))
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        root.present().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+            .map_err(|x| e(&x))?
+            .label("evaluation, deterministic actor")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.9))
+            .border_style(RGBColor(180, 180, 180))
+            .draw()
+            .map_err(|x| e(&x))?;
+        root.present().map_err(|x| e(&x))?;
     }
     std::fs::rename(&tmp, png).with_context(|| format!("renaming {}", tmp.display()))
 }
