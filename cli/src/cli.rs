@@ -16,6 +16,8 @@ pub struct Args {
 pub enum Command {
     /// Run the simulator open loop with given actions and write the trajectory as CSV.
     Rollout(crate::commands::rollout::RolloutArgs),
+    /// Explain the actor's action in every state of a CSV with SHAP values.
+    Explain(crate::commands::explain::ExplainArgs),
     /// Show the suite's ROS 2 message types: names, RIHS01 hashes, ros2msg schemas.
     Msgs(crate::commands::msgs::MsgsArgs),
     /// Train a DDPG agent on random tracks and write the actor model file.

@@ -1,3 +1,4 @@
+pub mod explain;
 pub mod msgs;
 pub mod rollout;
 pub mod train;
@@ -8,6 +9,7 @@ use crate::cli::Command;
 pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Rollout(a) => rollout::run(a),
+        Command::Explain(a) => explain::run(a),
         Command::Msgs(a) => msgs::run(a),
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),

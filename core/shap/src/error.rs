@@ -39,6 +39,8 @@ pub enum ShapError {
     ZeroSamples,
     #[error("kernel SHAP: the weighted least-squares system is singular")]
     Singular,
+    #[error("could not start the worker threads: {0}")]
+    ThreadPool(String),
     #[error("unknown method '{0}' (expected exact, kernel, deep or baseline)")]
     UnknownMethod(String),
 }

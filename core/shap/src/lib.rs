@@ -82,6 +82,24 @@ pub trait Explainer: Sync {
     }
 }
 
+/// Runs `f` on a rayon pool of `threads` workers (`None` or 0: one per core), so that the
+/// parallel paths ([`Explainer::explain_many`], parallel coalitions) use exactly that many.
+pub fn with_threads<R: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> R + Send,
+) -> Result<R, ShapError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| ShapError::ThreadPool(e.to_string()))?;
+    Ok(pool.install(f))
+}
+
+/// The number of workers of the current rayon pool.
+pub fn current_threads() -> usize {
+    rayon::current_num_threads()
+}
+
 /// The explanation methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
@@ -143,7 +161,7 @@ pub fn build_explainer<T: Scalar>(
     net: &Mlp<T>,
     bg: &BackgroundSet,
     opts: &Options,
-) -> Result<Box<dyn Explainer>, ShapError> {
+) -> Result<Box<dyn Explainer + Send>, ShapError> {
     Ok(match method {
         Method::Exact => {
             Box::new(ExactExplainer::new(net, bg)?.with_parallel(opts.parallel_coalitions))

@@ -14,7 +14,7 @@ use rlshap_shap::{
 
 const M: usize = 7;
 
-fn all_methods(net: &Mlp<f64>, bg: &BackgroundSet) -> Vec<(Method, Box<dyn Explainer>)> {
+fn all_methods(net: &Mlp<f64>, bg: &BackgroundSet) -> Vec<(Method, Box<dyn Explainer + Send>)> {
     Method::ALL
         .into_iter()
         .map(|m| {

@@ -1,0 +1,207 @@
+//! `rlshap explain`: SHAP values of the actor's action for every state of a CSV.
+
+use crate::error::input;
+use crate::io::{read, write_atomic};
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use rlshap_nn::model::ActorModel;
+use rlshap_shap::states::{parse_states_csv, FeatureColumn, StatesTable};
+use rlshap_shap::{build_explainer, BackgroundSet, Explanation, Method, Options};
+use rlshap_sim::Feature;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Precision {
+    /// The model's own precision.
+    F32,
+    /// Double precision (additivity to ~1e-15).
+    F64,
+}
+
+#[derive(Debug, Args)]
+pub struct ExplainArgs {
+    /// Actor model file (safetensors).
+    #[arg(long, value_name = "MODEL")]
+    pub model: PathBuf,
+    /// States to explain: a CSV with the model's feature columns (raw values, simulator names,
+    /// any order) or a rollout CSV (its obs_raw_* columns).
+    #[arg(long, value_name = "FILE.csv")]
+    pub states: PathBuf,
+    /// exact | kernel | deep | baseline (baseline: against the background's weighted mean).
+    #[arg(long, value_name = "METHOD", default_value = "exact")]
+    pub method: String,
+    /// Background states, same formats (a features CSV may have a `weight` column).
+    /// Default: the model file's stored background, else the explained states themselves.
+    #[arg(long, value_name = "FILE.csv")]
+    pub background: Option<PathBuf>,
+    /// Summarize the background to K weighted k-means centroids.
+    #[arg(long, value_name = "K")]
+    pub kmeans: Option<usize>,
+    /// Kernel SHAP: coalitions evaluated per state [default: 2M + 2048, i.e. all for M ≤ 11].
+    #[arg(long, value_name = "N")]
+    pub samples: Option<usize>,
+    /// Seed of the k-means summary and of Kernel SHAP's sampling.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub seed: u64,
+    /// Arithmetic precision of the network evaluations.
+    #[arg(long, value_enum, default_value_t = Precision::F32)]
+    pub precision: Precision,
+    /// Worker threads [default: one per core].
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Output CSV, written atomically. Default: standard output.
+    #[arg(long, short, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+}
+
+/// The names a model input may have in a CSV: its own, and the simulator's names for it.
+fn columns(model: &ActorModel) -> Vec<FeatureColumn> {
+    model
+        .feature_names
+        .iter()
+        .map(|n| {
+            let c = FeatureColumn::new(n.clone());
+            match Feature::from_name(n) {
+                Some(f) => c.with_alias(f.name()).with_alias(f.csv_name()),
+                None => c,
+            }
+        })
+        .collect()
+}
+
+fn read_states(path: &Path, cols: &[FeatureColumn]) -> Result<StatesTable> {
+    let text = read(path)?;
+    parse_states_csv(&text, cols).map_err(|e| input(format!("{}: {e}", path.display())))
+}
+
+fn normalized(model: &ActorModel, raw: &[f64]) -> Vec<f64> {
+    let m = model.n_inputs();
+    let mut out = vec![0.0; raw.len()];
+    for (o, r) in out.chunks_exact_mut(m).zip(raw.chunks_exact(m)) {
+        model.normalize(r, o);
+    }
+    out
+}
+
+pub fn run(a: ExplainArgs) -> Result<()> {
+    // Check every input before computing anything.
+    let method: Method = a.method.parse().map_err(input)?;
+    if a.kmeans == Some(0) {
+        return Err(input("--kmeans 0: K must be at least 1"));
+    }
+    if a.samples == Some(0) {
+        return Err(input("--samples 0: at least one coalition is needed"));
+    }
+    if a.threads == Some(0) {
+        return Err(input("--threads 0: at least one thread is needed"));
+    }
+    let model = ActorModel::load(&a.model).map_err(input)?;
+    let m = model.n_inputs();
+    if model.feature_names.len() != m {
+        return Err(input(format!(
+            "{}: the actor takes {m} inputs but the file names {} features",
+            a.model.display(),
+            model.feature_names.len()
+        )));
+    }
+    let cols = columns(&model);
+    let states = read_states(&a.states, &cols)?;
+    let (bg_raw, bg_weights, bg_source) = match &a.background {
+        Some(path) => {
+            let t = read_states(path, &cols)?;
+            (t.rows, t.weights, path.display().to_string())
+        }
+        None => match &model.background {
+            Some(b) => (b.states.clone(), b.weights.clone(), "the model file".into()),
+            None => (
+                states.rows.clone(),
+                states.weights.clone(),
+                "the explained states".into(),
+            ),
+        },
+    };
+    let mut bg = BackgroundSet::new(m, normalized(&model, &bg_raw), bg_weights)
+        .map_err(|e| input(format!("background from {bg_source}: {e}")))?;
+    if let Some(k) = a.kmeans {
+        let n = bg.len();
+        bg = bg
+            .kmeans(k, true, a.seed)
+            .map_err(|e| input(format!("--kmeans {k}: {e}")))?;
+        tracing::info!("background: {n} rows summarized to {} centroids", bg.len());
+    }
+    let xs = normalized(&model, &states.rows);
+    let n = states.len();
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    // Few states: spread each state's coalitions; many: one state per worker.
+    let opts = Options {
+        samples: a.samples,
+        seed: a.seed,
+        parallel_coalitions: n < threads,
+    };
+    let per_state = threads > 1 && n >= threads;
+    let start = Instant::now();
+    let explanations: Vec<Explanation> = rlshap_shap::with_threads(Some(threads), || {
+        let e = match a.precision {
+            Precision::F32 => build_explainer(method, &model.actor, &bg, &opts),
+            Precision::F64 => build_explainer(method, &model.actor.cast::<f64>(), &bg, &opts),
+        }?;
+        e.explain_many(&xs, per_state)
+    })
+    .map_err(input)?
+    .map_err(input)?;
+    let secs = start.elapsed().as_secs_f64();
+
+    let csv = to_csv(&model.feature_names, &states, &explanations);
+    match &a.out {
+        Some(path) => write_atomic(path, csv.as_bytes())?,
+        None => {
+            use std::io::Write;
+            std::io::stdout()
+                .write_all(csv.as_bytes())
+                .context("writing to standard output")?;
+        }
+    }
+    let worst = explanations
+        .iter()
+        .map(|e| e.residual().abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "{n} states explained with {method} ({:?}, background K = {} from {bg_source}, {threads} threads) \
+         in {:.3} s ({:.3} ms/state); max |residual| = {worst:.2e}",
+        a.precision,
+        bg.len(),
+        secs,
+        secs * 1e3 / n.max(1) as f64,
+    );
+    Ok(())
+}
+
+/// The output table: raw features, action, base value, SHAP values, residual.
+fn to_csv(names: &[String], states: &StatesTable, ex: &[Explanation]) -> String {
+    let mut s = String::new();
+    let header: Vec<String> = names
+        .iter()
+        .cloned()
+        .chain(["action".to_string(), "base_value".to_string()])
+        .chain(names.iter().map(|n| format!("shap_{n}")))
+        .chain(["residual".to_string()])
+        .collect();
+    s.push_str(&header.join(","));
+    s.push('\n');
+    for (i, e) in ex.iter().enumerate() {
+        let row: Vec<String> = states
+            .row(i)
+            .iter()
+            .chain([e.fx, e.base_value].iter())
+            .chain(e.phi.iter())
+            .chain([e.residual()].iter())
+            .map(|v| v.to_string())
+            .collect();
+        let _ = writeln!(s, "{}", row.join(","));
+    }
+    s
+}
