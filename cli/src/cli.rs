@@ -18,6 +18,8 @@ pub enum Command {
     Rollout(crate::commands::rollout::RolloutArgs),
     /// Explain the actor's action in every state of a CSV with SHAP values.
     Explain(crate::commands::explain::ExplainArgs),
+    /// Run a ROS 2 YAML launch file without ROS (spawn the nodes, prefix their logs, stop cleanly).
+    Launch(crate::commands::launch::LaunchArgs),
     /// Show the suite's ROS 2 message types: names, RIHS01 hashes, ros2msg schemas.
     Msgs(crate::commands::msgs::MsgsArgs),
     /// Train a DDPG agent on random tracks and write the actor model file.

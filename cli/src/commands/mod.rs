@@ -1,8 +1,9 @@
+pub mod eval;
 pub mod explain;
+pub mod launch;
 pub mod msgs;
 pub mod rollout;
 pub mod train;
-pub mod eval;
 
 use crate::cli::Command;
 
@@ -11,6 +12,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Rollout(a) => rollout::run(a),
         Command::Explain(a) => explain::run(a),
         Command::Msgs(a) => msgs::run(a),
+        Command::Launch(a) => launch::run(a),
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),
     }
