@@ -50,76 +50,81 @@ fn time(reps: usize, mut f: impl FnMut()) -> (f64, f64) {
     (t[0], t[reps / 2])
 }
 
+fn report(what: &str, reps: usize, f: impl FnMut()) {
+    let (min, med) = time(reps, f);
+    println!(
+        "{what}: min {:.3} ms, median {:.3} ms",
+        min * 1e3,
+        med * 1e3
+    );
+}
+
+/// `timing [exact] [deep] [route]` (default: all).
 fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let want = |w: &str| args.is_empty() || args.iter().any(|a| a == w);
     let net = actor(1);
     let net32 = net.cast::<f32>();
     let bg = BackgroundSet::new(M, rows(2, K), None).expect("bg");
     let x = rows(3, 1);
-    let reps = 40;
-    for block in [32, 64, 96, 128, 192, 256, 512, 1024] {
+    if want("exact") {
+        for block in [64, 128, 256, 512] {
+            let e = ExactExplainer::new(&net32, &bg)
+                .expect("e")
+                .with_block_rows(block);
+            report(&format!("exact f32 1core block {block}"), 40, || {
+                std::hint::black_box(e.explain(&x).expect("x"));
+            });
+        }
+        for block in [128, 256, 512] {
+            let e = ExactExplainer::new(&net, &bg)
+                .expect("e")
+                .with_block_rows(block);
+            report(&format!("exact f64 1core block {block}"), 20, || {
+                std::hint::black_box(e.explain(&x).expect("x"));
+            });
+        }
         let e = ExactExplainer::new(&net32, &bg)
             .expect("e")
-            .with_block_rows(block);
-        let (min, med) = time(reps, || {
+            .with_parallel(true);
+        report("exact f32 all cores (coalitions)", 40, || {
             std::hint::black_box(e.explain(&x).expect("x"));
         });
-        println!(
-            "exact f32 1core block {block:5}: min {:.2} ms, median {:.2} ms",
-            min * 1e3,
-            med * 1e3
-        );
-    }
-    for block in [64, 128, 256] {
         let e = ExactExplainer::new(&net, &bg)
             .expect("e")
-            .with_block_rows(block);
-        let (min, med) = time(reps / 2, || {
+            .with_parallel(true);
+        report("exact f64 all cores (coalitions)", 20, || {
             std::hint::black_box(e.explain(&x).expect("x"));
         });
-        println!(
-            "exact f64 1core block {block:5}: min {:.2} ms, median {:.2} ms",
-            min * 1e3,
-            med * 1e3
-        );
     }
-    let e = ExactExplainer::new(&net32, &bg)
-        .expect("e")
-        .with_parallel(true);
-    let (min, med) = time(reps, || {
-        std::hint::black_box(e.explain(&x).expect("x"));
-    });
-    println!(
-        "exact f32 par coalitions: min {:.2} ms, median {:.2} ms",
-        min * 1e3,
-        med * 1e3
-    );
-    let d = DeepExplainer::new(&net32, &bg).expect("d");
-    let mut s = DeepScratch::default();
-    let (min, med) = time(2000, || {
-        std::hint::black_box(d.explain_with(&x, &mut s).expect("x"));
-    });
-    println!(
-        "deep f32 1core: min {:.3} ms, median {:.3} ms",
-        min * 1e3,
-        med * 1e3
-    );
-    let d = DeepExplainer::new(&net, &bg).expect("d");
-    let mut s = DeepScratch::default();
-    let (min, med) = time(2000, || {
-        std::hint::black_box(d.explain_with(&x, &mut s).expect("x"));
-    });
-    println!(
-        "deep f64 1core: min {:.3} ms, median {:.3} ms",
-        min * 1e3,
-        med * 1e3
-    );
-    let route = rows(4, 500);
-    let e = ExactExplainer::new(&net32, &bg).expect("e");
-    let (min, _) = time(3, || {
-        std::hint::black_box(e.explain_many(&route, true).expect("x"));
-    });
-    println!(
-        "route 500 exact f32 par states: {:.1} states/s",
-        500.0 / min
-    );
+    if want("deep") {
+        let d = DeepExplainer::new(&net32, &bg).expect("d");
+        let mut s = DeepScratch::default();
+        report("deep f32 1core", 3000, || {
+            std::hint::black_box(d.explain_with(&x, &mut s).expect("x"));
+        });
+        let d = DeepExplainer::new(&net, &bg).expect("d");
+        let mut s = DeepScratch::default();
+        report("deep f64 1core", 3000, || {
+            std::hint::black_box(d.explain_with(&x, &mut s).expect("x"));
+        });
+    }
+    if want("route") {
+        let route = rows(4, 500);
+        for (name, e) in [
+            (
+                "f32",
+                Box::new(ExactExplainer::new(&net32, &bg).expect("e")) as Box<dyn Explainer>,
+            ),
+            ("f64", Box::new(ExactExplainer::new(&net, &bg).expect("e"))),
+        ] {
+            let (min, _) = time(3, || {
+                std::hint::black_box(e.explain_many(&route, true).expect("x"));
+            });
+            println!(
+                "route 500 exact {name} all cores (states): {:.1} states/s",
+                500.0 / min
+            );
+        }
+    }
 }

@@ -20,6 +20,7 @@
 
 use crate::game::{check_background, check_mlp, check_state};
 use crate::{BackgroundSet, Explainer, Explanation, ShapError};
+use rayon::prelude::*;
 use rlshap_nn::{Activation, Mlp, Scalar};
 
 /// Threshold on `|z_x − z_b|` below which the gradient replaces the finite-difference ratio
@@ -148,18 +149,28 @@ impl<T: Scalar> DeepExplainer<T> {
             let (n_out, n_in) = (layer.n_out(), layer.n_in());
             s.g_prev.clear();
             s.g_prev.resize(k * n_in, T::zero());
-            T::gemm(
-                k,
-                n_in,
-                n_out,
-                T::one(),
-                &s.g,
-                false,
-                layer.weight.as_slice(),
-                true,
-                T::zero(),
-                &mut s.g_prev,
-            );
+            if n_out == 1 {
+                // A scalar layer: the product is an outer product.
+                let w = layer.weight.as_slice();
+                for (gp, &g) in s.g_prev.chunks_exact_mut(n_in).zip(&s.g) {
+                    for (o, &wj) in gp.iter_mut().zip(w) {
+                        *o = g * wj;
+                    }
+                }
+            } else {
+                T::gemm(
+                    k,
+                    n_in,
+                    n_out,
+                    T::one(),
+                    &s.g,
+                    false,
+                    layer.weight.as_slice(),
+                    true,
+                    T::zero(),
+                    &mut s.g_prev,
+                );
+            }
             self.rescale_into(l - 1, &s.zx[l - 1], &s.ax[l - 1], &mut s.g_prev);
             std::mem::swap(&mut s.g, &mut s.g_prev);
         }
@@ -197,37 +208,37 @@ impl<T: Scalar> DeepExplainer<T> {
         })
     }
 
-    /// `g[k, j] *= multiplier of layer l's activation for (x, b_k)` (g is `[K, n_l]`).
+    /// `g[k, j] *= multiplier of layer l's activation for (x, b_k)` (g is `[K, n_l]`). Both
+    /// candidates are computed and one is selected, so the loops have no branches.
     fn rescale_into(&self, l: usize, zx: &[T], ax: &[T], g: &mut [T]) {
-        let act = self.net.layers[l].activation;
-        if act == Activation::Identity {
-            return;
-        }
         let n = zx.len();
         let eps = T::from_f64_lossy(RESCALE_EPS);
-        for ((gr, zb), ab) in g
+        let (zero, one) = (T::zero(), T::one());
+        let rows = g
             .chunks_exact_mut(n)
             .zip(self.bg_z[l].chunks_exact(n))
-            .zip(self.bg_a[l].chunks_exact(n))
-        {
-            for j in 0..n {
-                let dz = zx[j] - zb[j];
-                let mult = if dz.abs() < eps {
-                    match act {
-                        Activation::Relu => {
-                            if ab[j] > T::zero() {
-                                T::one()
-                            } else {
-                                T::zero()
-                            }
-                        }
-                        Activation::Tanh => T::one() - ab[j] * ab[j],
-                        Activation::Identity => T::one(),
+            .zip(self.bg_a[l].chunks_exact(n));
+        match self.net.layers[l].activation {
+            Activation::Identity => {}
+            Activation::Relu => {
+                for ((gr, zb), ab) in rows {
+                    for j in 0..n {
+                        let dz = zx[j] - zb[j];
+                        let ratio = (ax[j] - ab[j]) / dz;
+                        let grad = if ab[j] > zero { one } else { zero };
+                        gr[j] *= if dz.abs() < eps { grad } else { ratio };
                     }
-                } else {
-                    (ax[j] - ab[j]) / dz
-                };
-                gr[j] *= mult;
+                }
+            }
+            Activation::Tanh => {
+                for ((gr, zb), ab) in rows {
+                    for j in 0..n {
+                        let dz = zx[j] - zb[j];
+                        let ratio = (ax[j] - ab[j]) / dz;
+                        let grad = one - ab[j] * ab[j];
+                        gr[j] *= if dz.abs() < eps { grad } else { ratio };
+                    }
+                }
             }
         }
     }
@@ -244,5 +255,23 @@ impl<T: Scalar> Explainer for DeepExplainer<T> {
 
     fn explain(&self, x: &[f64]) -> Result<Explanation, ShapError> {
         self.explain_with(x, &mut DeepScratch::default())
+    }
+
+    /// One set of buffers per worker.
+    fn explain_many(&self, states: &[f64], parallel: bool) -> Result<Vec<Explanation>, ShapError> {
+        let m = self.net.n_inputs();
+        crate::check_states_len(states, m)?;
+        if parallel {
+            states
+                .par_chunks_exact(m)
+                .map_init(DeepScratch::default, |s, x| self.explain_with(x, s))
+                .collect()
+        } else {
+            let mut s = DeepScratch::default();
+            states
+                .chunks_exact(m)
+                .map(|x| self.explain_with(x, &mut s))
+                .collect()
+        }
     }
 }

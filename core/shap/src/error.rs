@@ -17,6 +17,8 @@ pub enum ShapError {
         feature: usize,
         value: f64,
     },
+    #[error("{len} state values are not whole rows of {n_features} features")]
+    RaggedStates { len: usize, n_features: usize },
     #[error("background weights: {0}")]
     BadWeights(String),
     #[error("{what} has {got} features, the model takes {want}")]

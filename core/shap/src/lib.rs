@@ -60,17 +60,7 @@ pub trait Explainer: Sync {
     /// Explains row-major states `[N, M]`, spread over the rayon pool when `parallel`.
     fn explain_many(&self, states: &[f64], parallel: bool) -> Result<Vec<Explanation>, ShapError> {
         let m = self.n_features();
-        if m == 0 || states.len() % m != 0 {
-            return Err(ShapError::FeatureCount {
-                what: "the states",
-                got: if m == 0 {
-                    states.len()
-                } else {
-                    states.len() % m
-                },
-                want: m,
-            });
-        }
+        check_states_len(states, m)?;
         if parallel {
             states
                 .par_chunks_exact(m)
@@ -80,6 +70,17 @@ pub trait Explainer: Sync {
             states.chunks_exact(m).map(|x| self.explain(x)).collect()
         }
     }
+}
+
+/// Checks that row-major `states` hold whole rows of `m` values.
+pub(crate) fn check_states_len(states: &[f64], m: usize) -> Result<(), ShapError> {
+    if m == 0 || states.len() % m != 0 {
+        return Err(ShapError::RaggedStates {
+            len: states.len(),
+            n_features: m,
+        });
+    }
+    Ok(())
 }
 
 /// Runs `f` on a rayon pool of `threads` workers (`None` or 0: one per core), so that the

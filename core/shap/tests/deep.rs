@@ -164,6 +164,11 @@ fn deep_vs_exact_on_a_random_actor() {
     let deep = DeepExplainer::new(&net, &bg).expect("deep");
     let exact = ExactExplainer::new(&net, &bg).expect("exact");
     let xs = random_rows(13, 20, m);
+    // Many states with per-worker buffers give the single-state results.
+    let many = deep.explain_many(&xs, true).expect("many");
+    assert_eq!(many, deep.explain_many(&xs, false).expect("many"));
+    assert_eq!(many[3], deep.explain(&xs[3 * m..4 * m]).expect("one"));
+    assert!(deep.explain_many(&xs[..10], false).is_err());
     let (mut max_gap, mut sum_gap, mut sum_abs, mut n) = (0.0f64, 0.0, 0.0, 0);
     let mut top_agree = 0;
     for x in xs.chunks(m) {
