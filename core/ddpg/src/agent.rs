@@ -129,7 +129,7 @@ impl Agent {
 
     /// The deterministic action `μ(s)` for one normalized state (no allocation).
     pub fn act(&mut self, obs: &[f32]) -> f32 {
-        let y = self.actor.forward_ws(&mut self.scratch.ws_act1, obs, 1);
+        let y = self.actor.forward_one(&mut self.scratch.ws_act1, obs);
         y[0]
     }
 
@@ -199,13 +199,16 @@ impl Agent {
             Some(&mut sc.g_actor),
             false,
         );
-        self.critic_opt.step(&mut self.critic, &sc.g_critic);
-        self.actor_opt.step(&mut self.actor, &sc.g_actor);
-
-        // --- Targets.
+        // --- Adam steps with the soft target updates fused in.
         let tau = self.tau as f32;
-        self.actor_target.soft_update(&self.actor, tau);
-        self.critic_target.soft_update(&self.critic, tau);
+        self.critic_opt.step_with_target(
+            &mut self.critic,
+            &sc.g_critic,
+            &mut self.critic_target,
+            tau,
+        );
+        self.actor_opt
+            .step_with_target(&mut self.actor, &sc.g_actor, &mut self.actor_target, tau);
 
         UpdateStats {
             critic_loss: closs / rows as f64,

@@ -175,6 +175,49 @@ impl<T: Scalar> Mlp<T> {
         ws.output()
     }
 
+    /// Forward pass of a single input without GEMM packing (a row-by-row AXPY over the
+    /// stored `Wᵀ`, skipping zero inputs, which ReLU makes common); `ws` must hold at least one
+    /// row. Same result as [`Mlp::forward_ws`] up to floating-point summation order. This is
+    /// the per-step action of the training loop, where a packed GEMM with one row would cost
+    /// as much as the product itself.
+    pub fn forward_one<'w>(&self, ws: &'w mut Workspace<T>, x: &[T]) -> &'w [T] {
+        assert!(ws.capacity >= 1, "workspace without rows");
+        let n_in = self.n_inputs();
+        ws.rows = 1;
+        ws.input[..n_in].copy_from_slice(&x[..n_in]);
+        for (i, layer) in self.layers.iter().enumerate() {
+            let (before, rest) = ws.acts.split_at_mut(i);
+            let src: &[T] = if i == 0 { &ws.input } else { &before[i - 1] };
+            let n_out = layer.n_out();
+            let out = &mut rest[0][..n_out];
+            out.copy_from_slice(layer.bias.as_slice());
+            for (xi, row) in src[..layer.n_in()]
+                .iter()
+                .zip(layer.weight.as_slice().chunks_exact(n_out))
+            {
+                if *xi != T::zero() {
+                    for (o, w) in out.iter_mut().zip(row) {
+                        *o += *xi * *w;
+                    }
+                }
+            }
+            match layer.activation {
+                Activation::Identity => {}
+                Activation::Relu => {
+                    for v in out.iter_mut() {
+                        *v = if *v > T::zero() { *v } else { T::zero() };
+                    }
+                }
+                Activation::Tanh => {
+                    for v in out.iter_mut() {
+                        *v = v.tanh();
+                    }
+                }
+            }
+        }
+        ws.output()
+    }
+
     /// Backward pass after [`Mlp::forward_ws`] on the same workspace. `d_out` is the gradient
     /// of the loss w.r.t. the output, `[rows, n_out]`. With `grads` the parameter gradients are
     /// written (overwritten, not accumulated); with `input_grad` the gradient w.r.t. the input
@@ -351,19 +394,37 @@ impl<T: Scalar> Adam<T> {
 
     /// One Adam step on `net` with gradients `g` (of the loss to minimise).
     pub fn step(&mut self, net: &mut Mlp<T>, g: &Grads<T>) {
+        self.step_impl(net, g, None);
+    }
+
+    /// [`Adam::step`] followed by the soft update `target ← (1 − tau)·target + tau·net`, fused
+    /// into the same pass over the parameters (bit-identical to the two separate calls).
+    pub fn step_with_target(
+        &mut self,
+        net: &mut Mlp<T>,
+        g: &Grads<T>,
+        target: &mut Mlp<T>,
+        tau: T,
+    ) {
+        self.step_impl(net, g, Some((target, tau)));
+    }
+
+    fn step_impl(&mut self, net: &mut Mlp<T>, g: &Grads<T>, mut target: Option<(&mut Mlp<T>, T)>) {
         self.t += 1;
         let t = self.t as i32;
         let bc1 = 1.0 - self.beta1.powi(t);
         let bc2 = 1.0 - self.beta2.powi(t);
         // θ -= lr/bc1 · m / (sqrt(v)/sqrt(bc2) + eps), as PyTorch.
-        let step = T::from_f64_lossy(self.lr / bc1);
-        let inv_sqrt_bc2 = T::from_f64_lossy(1.0 / bc2.sqrt());
-        let b1 = T::from_f64_lossy(self.beta1);
-        let b2 = T::from_f64_lossy(self.beta2);
-        let one_b1 = T::from_f64_lossy(1.0 - self.beta1);
-        let one_b2 = T::from_f64_lossy(1.0 - self.beta2);
-        let eps = T::from_f64_lossy(self.eps);
-        let tiny = T::from_f64_lossy(1e-30);
+        let c = AdamConsts {
+            step: T::from_f64_lossy(self.lr / bc1),
+            inv_sqrt_bc2: T::from_f64_lossy(1.0 / bc2.sqrt()),
+            b1: T::from_f64_lossy(self.beta1),
+            b2: T::from_f64_lossy(self.beta2),
+            one_b1: T::from_f64_lossy(1.0 - self.beta1),
+            one_b2: T::from_f64_lossy(1.0 - self.beta2),
+            eps: T::from_f64_lossy(self.eps),
+            tiny: T::from_f64_lossy(1e-30),
+        };
         for (i, layer) in net.layers.iter_mut().enumerate() {
             let params: [AdamSlices<'_, T>; 2] = [
                 (
@@ -379,20 +440,52 @@ impl<T: Scalar> Adam<T> {
                     &mut self.v.bias[i],
                 ),
             ];
-            for (p, gr, m, v) in params {
-                for (((p, &gr), m), v) in p.iter_mut().zip(gr).zip(m.iter_mut()).zip(v.iter_mut()) {
-                    let mi = b1 * *m + one_b1 * gr;
-                    let vi = b2 * *v + one_b2 * gr * gr;
-                    // Flush moments that can no longer move the parameter to zero: decaying
-                    // moments of dead units would otherwise turn subnormal, and subnormal
-                    // arithmetic is ~100× slower (|m| < 1e-30 moves θ by < lr·1e-22, and
-                    // v < 1e-30 is far below eps²).
-                    *m = if mi.abs() < tiny { T::zero() } else { mi };
-                    *v = if vi < tiny { T::zero() } else { vi };
-                    *p -= step * *m / ((*v).sqrt() * inv_sqrt_bc2 + eps);
+            match target.as_mut() {
+                None => {
+                    for (p, gr, m, v) in params {
+                        adam_tensor(&c, p, gr, m, v);
+                    }
+                }
+                Some((tnet, tau)) => {
+                    let tau = *tau;
+                    let keep = T::one() - tau;
+                    let tl = &mut tnet.layers[i];
+                    let targets = [tl.weight.as_mut_slice(), tl.bias.as_mut_slice()];
+                    for ((p, gr, m, v), tp) in params.into_iter().zip(targets) {
+                        adam_tensor(&c, p, gr, m, v);
+                        for (a, b) in tp.iter_mut().zip(p.iter()) {
+                            *a = keep * *a + tau * *b;
+                        }
+                    }
                 }
             }
         }
+    }
+}
+
+/// Per-step constants of an Adam update.
+struct AdamConsts<T> {
+    step: T,
+    inv_sqrt_bc2: T,
+    b1: T,
+    b2: T,
+    one_b1: T,
+    one_b2: T,
+    eps: T,
+    tiny: T,
+}
+
+#[inline]
+fn adam_tensor<T: Scalar>(c: &AdamConsts<T>, p: &mut [T], g: &[T], m: &mut [T], v: &mut [T]) {
+    for (((p, &gr), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let mi = c.b1 * *m + c.one_b1 * gr;
+        let vi = c.b2 * *v + c.one_b2 * gr * gr;
+        // Flush moments that can no longer move the parameter to zero: decaying moments of
+        // dead units would otherwise turn subnormal, and subnormal arithmetic is ~100× slower
+        // (|m| < 1e-30 moves θ by < lr·1e-22, and v < 1e-30 is far below eps²).
+        *m = if mi.abs() < c.tiny { T::zero() } else { mi };
+        *v = if vi < c.tiny { T::zero() } else { vi };
+        *p -= c.step * *m / ((*v).sqrt() * c.inv_sqrt_bc2 + c.eps);
     }
 }
 
@@ -432,6 +525,40 @@ mod tests {
     }
 
     #[test]
+    fn fused_target_update_is_bit_identical() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let net: Mlp<f32> = Mlp::init(
+            &[3, 8, 1],
+            Activation::Relu,
+            Activation::Tanh,
+            0.3,
+            &mut rng,
+        );
+        let tgt0: Mlp<f32> = Mlp::init(
+            &[3, 8, 1],
+            Activation::Relu,
+            Activation::Tanh,
+            0.3,
+            &mut rng,
+        );
+        let mut g = Grads::zeros_like(&net);
+        for (k, w) in g.weight.iter_mut().flatten().enumerate() {
+            *w = (k as f32 * 0.37).sin();
+        }
+        let (mut a, mut b) = (net.clone(), net.clone());
+        let (mut ta, mut tb) = (tgt0.clone(), tgt0.clone());
+        let (mut oa, mut ob) = (Adam::new(&net, 1e-3), Adam::new(&net, 1e-3));
+        for _ in 0..3 {
+            oa.step(&mut a, &g);
+            ta.soft_update(&a, 0.01);
+            ob.step_with_target(&mut b, &g, &mut tb, 0.01);
+        }
+        assert_eq!(a, b);
+        assert_eq!(ta, tb);
+        assert_eq!(oa, ob);
+    }
+
+    #[test]
     fn soft_update_interpolates() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let a: Mlp<f64> = Mlp::init(
@@ -468,6 +595,10 @@ mod tests {
         let mut ws = Workspace::new(&net, 8);
         let y = net.forward_ws(&mut ws, &x, 5).to_vec();
         assert_eq!(y, net.forward_batch(&x, 5));
+        for r in 0..5 {
+            let one = net.forward_one(&mut ws, &x[r * 7..r * 7 + 7])[0];
+            assert!((one - y[r]).abs() < 1e-6, "{one} vs {}", y[r]);
+        }
         assert_eq!(net.n_params(), 7 * 16 + 16 + 16 * 16 + 16 + 16 + 1);
     }
 }

@@ -186,3 +186,44 @@ fn actor_gradient_through_critic_matches_finite_differences() {
     actor.backward(&mut wa, &da, Some(&mut g), false);
     assert_eq!(check_params(&actor, &g, &loss), actor.n_params());
 }
+
+#[test]
+fn partial_backward_matches_separate_passes() {
+    // Parameter gradients over the first rows of a stacked batch equal those of a backward
+    // pass on those rows alone; the input gradient of the other rows equals theirs alone.
+    let mut rng = ChaCha8Rng::seed_from_u64(14);
+    let net: Mlp<f64> = Mlp::init(
+        &[8, 12, 10, 1],
+        Activation::Relu,
+        Activation::Identity,
+        0.5,
+        &mut rng,
+    );
+    let (top, bottom) = (3, 4);
+    let x = batch(&mut rng, top + bottom, 8);
+    let d: Vec<f64> = (0..top + bottom)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let mut ws = Workspace::new(&net, top + bottom);
+    net.forward_ws(&mut ws, &x, top + bottom);
+    let mut g = Grads::zeros_like(&net);
+    net.backward_partial(&mut ws, &d, Some((&mut g, top)), true);
+    let gin = ws.input_grad().to_vec();
+
+    let mut ws1 = Workspace::new(&net, top);
+    net.forward_ws(&mut ws1, &x[..top * 8], top);
+    let mut g1 = Grads::zeros_like(&net);
+    net.backward(&mut ws1, &d[..top], Some(&mut g1), false);
+    for (a, b) in g.weight.iter().flatten().zip(g1.weight.iter().flatten()) {
+        assert!((a - b).abs() < 1e-14);
+    }
+    for (a, b) in g.bias.iter().flatten().zip(g1.bias.iter().flatten()) {
+        assert!((a - b).abs() < 1e-14);
+    }
+    let mut ws2 = Workspace::new(&net, bottom);
+    net.forward_ws(&mut ws2, &x[top * 8..], bottom);
+    net.backward(&mut ws2, &d[top..], None, true);
+    for (a, b) in gin[top * 8..].iter().zip(ws2.input_grad()) {
+        assert!((a - b).abs() < 1e-14);
+    }
+}
