@@ -332,21 +332,25 @@ impl<T: Scalar> MlpGame<T> {
         let w1 = l1.weight.as_slice();
         let n_all = 1usize << features.len();
         let n_masks = n_all - 2;
-        let TableScratch { table, cur, next } = scratch;
+        let TableScratch { cur, next } = scratch;
         for (g, kb) in ks.clone().enumerate() {
             let b = &self.bg_t[kb * m..(kb + 1) * m];
-            table[..h1].copy_from_slice(&self.z1_bg[kb * h1..(kb + 1) * h1]);
+            let z_empty = &self.z1_bg[kb * h1..(kb + 1) * h1];
+            // Row `mask − 1` of this background row's slice holds coalition `mask`.
+            let block = &mut cur[g * n_masks * h1..(g + 1) * n_masks * h1];
             for mask in 1..n_all - 1 {
                 let hb = usize::BITS - 1 - mask.leading_zeros();
                 let parent = mask ^ (1 << hb);
                 let i = features[hb as usize];
-                let (done, rest) = table.split_at_mut(mask * h1);
+                let (done, rest) = block.split_at_mut((mask - 1) * h1);
                 let z = &mut rest[..h1];
-                z.copy_from_slice(&done[parent * h1..(parent + 1) * h1]);
+                if parent == 0 {
+                    z.copy_from_slice(z_empty);
+                } else {
+                    z.copy_from_slice(&done[(parent - 1) * h1..parent * h1]);
+                }
                 axpy(xt[i] - b[i], &w1[i * h1..(i + 1) * h1], z);
             }
-            let dst = &mut cur[g * n_masks * h1..(g + 1) * n_masks * h1];
-            dst.copy_from_slice(&table[h1..(n_all - 1) * h1]);
         }
         let rows = ks.len() * n_masks;
         activate(l1.activation, &mut cur[..rows * h1]);
@@ -407,7 +411,6 @@ impl<T: Scalar> MlpGame<T> {
         let init = || {
             (
                 TableScratch {
-                    table: vec![T::zero(); n_all * h1],
                     cur: vec![T::zero(); width],
                     next: vec![T::zero(); width],
                 },
@@ -444,7 +447,6 @@ impl<T: Scalar> MlpGame<T> {
 
 /// Buffers of the subset-table path.
 struct TableScratch<T> {
-    table: Vec<T>,
     cur: Vec<T>,
     next: Vec<T>,
 }
