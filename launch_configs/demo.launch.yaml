@@ -1,22 +1,26 @@
 # The demo: the paper's test route (50/120/40/50 km/h), the shipped actor, exact SHAP, lockstep.
 # Runs with `rlshap launch launch_configs/demo.launch.yaml` (no ROS needed) or, in a sourced
 # ROS 2 Jazzy workspace with the binaries on PATH, `ros2 launch launch_configs/demo.launch.yaml`.
+# An empty model or background means the shipped actor and its stored background set.
 launch:
   - arg: {name: preset, default: paper, description: "route: paper or original"}
   - arg: {name: mode, default: lockstep, description: "lockstep (deterministic, fast) or realtime (10 Hz)"}
   - arg: {name: method, default: exact, description: "SHAP method: exact, kernel, deep or baseline"}
   - arg: {name: episodes, default: "1"}
+  - arg: {name: model, default: "", description: "actor file; empty: the shipped actor"}
+  - arg: {name: background, default: "", description: "background CSV; empty: the model's own"}
+  - arg: {name: subscribers, default: "2", description: "state subscribers sim_node waits for"}
   - executable:
-      cmd: policy_node
+      cmd: policy_node --model '$(var model)'
       name: policy_node
       output: screen
   - executable:
-      cmd: explainer_node --method $(var method)
+      cmd: explainer_node --method $(var method) --model '$(var model)' --background '$(var background)'
       name: explainer_node
       output: screen
       sigterm_timeout: "60"
   - executable:
-      cmd: sim_node --preset $(var preset) --mode $(var mode) --episodes $(var episodes) --wait-subscribers 2
+      cmd: sim_node --preset $(var preset) --mode $(var mode) --episodes $(var episodes) --wait-subscribers $(var subscribers)
       name: sim_node
       output: screen
       on_exit: shutdown

@@ -42,11 +42,7 @@ pub fn background(model: &ActorModel, csv: Option<&Path>) -> Result<BackgroundSe
         Some(path) => {
             let text =
                 std::fs::read_to_string(path).map_err(|e| anyhow!("{}: {e}", path.display()))?;
-            let cols: Vec<rlshap_shap::states::FeatureColumn> = model
-                .feature_names
-                .iter()
-                .map(rlshap_shap::states::FeatureColumn::new)
-                .collect();
+            let cols = feature_columns(&model.feature_names);
             let t = rlshap_shap::states::parse_states_csv(&text, &cols)
                 .map_err(|e| anyhow!("{}: {e}", path.display()))?;
             (t.rows, t.weights)
@@ -65,6 +61,21 @@ pub fn background(model: &ActorModel, csv: Option<&Path>) -> Result<BackgroundSe
         model.normalize(r, n);
     }
     BackgroundSet::new(m, norm, weights).map_err(|e| anyhow!("background: {e}"))
+}
+
+/// CSV column names of the model inputs: the feature name, or the simulator's reference-CSV
+/// spelling (`current_limit`, as in rollout CSVs).
+pub fn feature_columns(names: &[String]) -> Vec<rlshap_shap::states::FeatureColumn> {
+    names
+        .iter()
+        .map(|n| {
+            let c = rlshap_shap::states::FeatureColumn::new(n);
+            match rlshap_sim::Feature::from_name(n) {
+                Some(f) => c.with_alias(f.csv_name()),
+                None => c,
+            }
+        })
+        .collect()
 }
 
 /// The explainer of the actor's action for `method`.

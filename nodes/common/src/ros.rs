@@ -39,7 +39,11 @@ impl RosNode {
     /// Creates a participant on `ROS_DOMAIN_ID` and a node `/name`. With `loopback_only`,
     /// discovery and data stay on 127.0.0.1 (tests; `RLSHAP_LOOPBACK=1` does the same).
     pub fn new(name: &str, loopback_only: bool) -> Result<RosNode> {
-        let domain = domain_id()?;
+        Self::on_domain(name, domain_id()?, loopback_only)
+    }
+
+    /// [`RosNode::new`] on an explicit domain (tests run several suites side by side).
+    pub fn on_domain(name: &str, domain: u16, loopback_only: bool) -> Result<RosNode> {
         let loopback = loopback_only || std::env::var("RLSHAP_LOOPBACK").is_ok_and(|v| v == "1");
         let mut builder = rustdds::DomainParticipantBuilder::new(domain);
         if loopback {

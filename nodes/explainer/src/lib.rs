@@ -18,7 +18,6 @@ use rlshap_node::qos::diagnostics_profile;
 use rlshap_node::shutdown::Shutdown;
 use rlshap_node::{QosArgs, RosNode, Topics, WaitSet};
 use ros2_client::ros2::LogLevel;
-use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, TrySendError};
 use std::sync::Arc;
@@ -28,15 +27,15 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Parser)]
 #[command(name = "explainer_node", version, about)]
 pub struct Args {
-    /// Actor model file (safetensors); default: the shipped actor embedded in the binary.
+    /// Actor model file (safetensors); default (or ""): the shipped actor embedded in the binary.
     #[arg(long)]
-    pub model: Option<PathBuf>,
+    pub model: Option<String>,
     /// Explanation method.
     #[arg(long, value_enum, default_value_t = Method::Exact)]
     pub method: Method,
-    /// Background states CSV (raw values); default: the background stored in the model.
+    /// Background states CSV (raw values); default (or ""): the background stored in the model.
     #[arg(long)]
-    pub background: Option<PathBuf>,
+    pub background: Option<String>,
     /// Arithmetic precision of the explainer.
     #[arg(long, value_enum, default_value_t = Precision::F32)]
     pub precision: Precision,
@@ -64,8 +63,19 @@ pub struct Args {
 
 pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let topics = Topics::new(&args.namespace).map_err(anyhow::Error::msg)?;
-    let model = rlshap_node::model::load(args.model.as_deref())?;
-    let bg = background(&model, args.background.as_deref())?;
+    let model = rlshap_node::model::load(
+        args.model
+            .as_deref()
+            .filter(|p| !p.is_empty())
+            .map(std::path::Path::new),
+    )?;
+    let bg = background(
+        &model,
+        args.background
+            .as_deref()
+            .filter(|p| !p.is_empty())
+            .map(std::path::Path::new),
+    )?;
     let explainer = build(
         args.method,
         &model,

@@ -15,16 +15,15 @@ use rlshap_node::qos::diagnostics_profile;
 use rlshap_node::shutdown::Shutdown;
 use rlshap_node::{QosArgs, RosNode, Topics, WaitSet};
 use ros2_client::ros2::LogLevel;
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// The trained actor as a ROS 2 node.
 #[derive(Debug, Parser)]
 #[command(name = "policy_node", version, about)]
 pub struct Args {
-    /// Actor model file (safetensors); default: the shipped actor embedded in the binary.
+    /// Actor model file (safetensors); default (or ""): the shipped actor embedded in the binary.
     #[arg(long)]
-    pub model: Option<PathBuf>,
+    pub model: Option<String>,
     /// Action sent when the input is invalid (0 coasts, −1 brakes fully).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub fallback_action: f64,
@@ -40,7 +39,12 @@ pub struct Args {
 
 pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let topics = Topics::new(&args.namespace).map_err(anyhow::Error::msg)?;
-    let model = rlshap_node::model::load(args.model.as_deref())?;
+    let model = rlshap_node::model::load(
+        args.model
+            .as_deref()
+            .filter(|p| !p.is_empty())
+            .map(std::path::Path::new),
+    )?;
     let mut core = PolicyCore::new(model, args.fallback_action)?;
 
     let mut ros = RosNode::new("policy_node", args.loopback)?;
