@@ -259,7 +259,7 @@ fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
         assert_eq!(e.header.stamp, seen.states[&step][0].header.stamp);
     }
     assert!(
-        seen.commands.get(&n).is_none(),
+        !seen.commands.contains_key(&n),
         "the terminal state gets no command"
     );
 

@@ -90,7 +90,7 @@ impl<'a> Reader<'a> {
     }
 
     fn take(&mut self, n: usize, align: usize, what: &str) -> Result<&'a [u8], MsgError> {
-        let start = (self.pos + align - 1) / align * align;
+        let start = self.pos.div_ceil(align) * align;
         let end = start.checked_add(n).ok_or_else(|| self.err(what))?;
         if end > self.data.len() {
             return Err(self.err(what));

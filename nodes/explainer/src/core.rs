@@ -160,7 +160,7 @@ mod tests {
     fn joins_explains_and_is_additive() {
         let model = rlshap_node::model::load(None).unwrap();
         // A background from a few states around the test state (raw units, 8 features).
-        let mut bg_csv = String::from(model.feature_names.join(",") + "\n");
+        let mut bg_csv = model.feature_names.join(",") + "\n";
         for k in 0..20 {
             let v = k as f64;
             bg_csv += &format!(
