@@ -1,0 +1,341 @@
+use crate::metadata::{BagMetadata, FileInfo, TopicMetadata};
+use crate::{io_err, BagError, Result};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// Chunk compression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Compression {
+    #[default]
+    None,
+    Zstd,
+    Lz4,
+}
+
+impl Compression {
+    fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Compression::None => None,
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Compression::None => "",
+            Compression::Zstd => "zstd",
+            Compression::Lz4 => "lz4",
+        }
+    }
+}
+
+/// Where and how to write a bag.
+#[derive(Debug, Clone)]
+pub struct BagOptions {
+    /// The bag directory; its name is the bag's name. It must not exist, or be empty.
+    pub dir: PathBuf,
+    pub compression: Compression,
+    /// Uncompressed chunk size in bytes (rosbag2's default 768 KiB).
+    pub chunk_size: u64,
+    /// Start a new file when the current one exceeds this many bytes.
+    pub split_bytes: Option<u64>,
+    /// Start a new file when the current one spans more than this many nanoseconds.
+    pub split_duration_ns: Option<u64>,
+}
+
+impl BagOptions {
+    pub fn new(dir: impl Into<PathBuf>) -> BagOptions {
+        BagOptions {
+            dir: dir.into(),
+            compression: Compression::None,
+            chunk_size: 768 * 1024,
+            split_bytes: None,
+            split_duration_ns: None,
+        }
+    }
+}
+
+/// A topic of the bag, as a channel describes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TopicSpec {
+    /// Absolute topic name.
+    pub name: String,
+    /// `pkg/msg/Type`.
+    pub type_name: String,
+    /// The `ros2msg` schema text with dependency sections.
+    pub schema: String,
+    /// `RIHS01_…` or empty.
+    pub type_hash: String,
+    /// `offered_qos_profiles` YAML.
+    pub qos_yaml: String,
+}
+
+struct Current {
+    writer: mcap::Writer<BufWriter<File>>,
+    path: PathBuf,
+    channels: BTreeMap<String, u16>,
+    info: FileInfo,
+    bytes: u64,
+    first: Option<u64>,
+    last: u64,
+}
+
+/// Writes a rosbag2 bag. Call [`BagWriter::finish`]: dropping it leaves a file without summary
+/// (which [`crate::recover`] can repair).
+pub struct BagWriter {
+    opts: BagOptions,
+    name: String,
+    topics: BTreeMap<String, (TopicSpec, u64)>,
+    files: Vec<FileInfo>,
+    cur: Option<Current>,
+    seq: BTreeMap<String, u32>,
+}
+
+impl BagWriter {
+    /// Creates the bag directory (a missing parent is created too).
+    pub fn create(opts: BagOptions) -> Result<BagWriter> {
+        let dir = &opts.dir;
+        if dir.exists() {
+            let empty = std::fs::read_dir(dir)
+                .map_err(|e| io_err(dir, e))?
+                .next()
+                .is_none();
+            if !dir.is_dir() || !empty {
+                return Err(BagError::Invalid(format!(
+                    "{}: exists and is not an empty directory (choose a new bag name)",
+                    dir.display()
+                )));
+            }
+        }
+        std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .filter(|n| !n.is_empty())
+            .ok_or_else(|| {
+                BagError::Invalid(format!("{}: a bag directory needs a name", dir.display()))
+            })?;
+        Ok(BagWriter {
+            opts,
+            name,
+            topics: BTreeMap::new(),
+            files: Vec::new(),
+            cur: None,
+            seq: BTreeMap::new(),
+        })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.opts.dir
+    }
+
+    /// Declares a topic (idempotent for the same spec).
+    pub fn add_topic(&mut self, spec: TopicSpec) -> Result<()> {
+        if let Some((old, _)) = self.topics.get(&spec.name) {
+            if old != &spec {
+                return Err(BagError::Invalid(format!(
+                    "topic {} declared twice with different types or QoS",
+                    spec.name
+                )));
+            }
+            return Ok(());
+        }
+        if let Some(cur) = self.cur.as_mut() {
+            let id = add_channel(&mut cur.writer, &spec).map_err(|e| mcap_err(&cur.path, e))?;
+            cur.channels.insert(spec.name.clone(), id);
+        }
+        self.topics.insert(spec.name.clone(), (spec, 0));
+        Ok(())
+    }
+
+    fn open_file(&mut self) -> Result<()> {
+        let idx = self.files.len() + usize::from(self.cur.is_some());
+        let file_name = format!("{}_{idx}.mcap", self.name);
+        let path = self.opts.dir.join(&file_name);
+        let f = File::create(&path).map_err(|e| io_err(&path, e))?;
+        let mut writer = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(format!("rlshap {}", env!("CARGO_PKG_VERSION")))
+            .compression(self.opts.compression.mcap())
+            .chunk_size(Some(self.opts.chunk_size.max(1024)))
+            .create(BufWriter::new(f))
+            .map_err(|e| mcap_err(&path, e))?;
+        let mut channels = BTreeMap::new();
+        for (name, (spec, _)) in &self.topics {
+            let id = add_channel(&mut writer, spec).map_err(|e| mcap_err(&path, e))?;
+            channels.insert(name.clone(), id);
+        }
+        self.cur = Some(Current {
+            writer,
+            path,
+            channels,
+            info: FileInfo {
+                path: file_name,
+                starting_time_ns: 0,
+                duration_ns: 0,
+                message_count: 0,
+            },
+            bytes: 0,
+            first: None,
+            last: 0,
+        });
+        Ok(())
+    }
+
+    fn close_file(&mut self) -> Result<()> {
+        if let Some(mut cur) = self.cur.take() {
+            cur.writer.finish().map_err(|e| mcap_err(&cur.path, e))?;
+            cur.info.starting_time_ns = cur.first.unwrap_or(0);
+            cur.info.duration_ns = cur.last.saturating_sub(cur.info.starting_time_ns);
+            self.files.push(cur.info);
+        }
+        Ok(())
+    }
+
+    /// Writes one message: `data` is the CDR payload as received, `log_time` the receive time
+    /// and `publish_time` the source time (ns since the epoch).
+    pub fn write(
+        &mut self,
+        topic: &str,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) -> Result<()> {
+        if !self.topics.contains_key(topic) {
+            return Err(BagError::UnknownTopic(topic.to_string()));
+        }
+        let split = self.cur.as_ref().is_some_and(|c| {
+            c.info.message_count > 0
+                && (self.opts.split_bytes.is_some_and(|b| c.bytes >= b)
+                    || self
+                        .opts
+                        .split_duration_ns
+                        .is_some_and(|d| log_time.saturating_sub(c.first.unwrap_or(log_time)) >= d))
+        });
+        if split {
+            self.close_file()?;
+        }
+        if self.cur.is_none() {
+            self.open_file()?;
+        }
+        let seq = self.seq.entry(topic.to_string()).or_insert(0);
+        *seq = seq.wrapping_add(1);
+        let Some(cur) = self.cur.as_mut() else {
+            return Err(BagError::Invalid("no open file".into()));
+        };
+        let channel_id = cur
+            .channels
+            .get(topic)
+            .copied()
+            .ok_or_else(|| BagError::UnknownTopic(topic.to_string()))?;
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: *seq,
+            log_time,
+            publish_time,
+        };
+        cur.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|e| mcap_err(&cur.path, e))?;
+        cur.bytes += data.len() as u64 + 31;
+        cur.info.message_count += 1;
+        cur.first = Some(cur.first.map_or(log_time, |f| f.min(log_time)));
+        cur.last = cur.last.max(log_time);
+        if let Some((_, n)) = self.topics.get_mut(topic) {
+            *n += 1;
+        }
+        Ok(())
+    }
+
+    /// Messages written so far.
+    pub fn message_count(&self) -> u64 {
+        self.topics.values().map(|(_, n)| n).sum()
+    }
+
+    /// Finishes the current file (summary, indexes, statistics) and writes `metadata.yaml`.
+    pub fn finish(mut self) -> Result<BagMetadata> {
+        if self.cur.is_none() && self.files.is_empty() {
+            // An empty bag still gets one valid file with its schemas and channels.
+            self.open_file()?;
+        }
+        let meta_preview = self.metadata_with_current();
+        if let Some(cur) = self.cur.as_mut() {
+            let md = mcap::records::Metadata {
+                name: "rosbag2".into(),
+                metadata: BTreeMap::from([(
+                    "serialized_metadata".to_string(),
+                    meta_preview.to_yaml_body(),
+                )]),
+            };
+            cur.writer
+                .write_metadata(&md)
+                .map_err(|e| mcap_err(&cur.path, e))?;
+        }
+        self.close_file()?;
+        let meta = self.metadata_with_current();
+        let path = self.opts.dir.join("metadata.yaml");
+        let tmp = self.opts.dir.join(".metadata.yaml.tmp");
+        std::fs::write(&tmp, meta.to_yaml()).map_err(|e| io_err(&tmp, e))?;
+        std::fs::rename(&tmp, &path).map_err(|e| io_err(&path, e))?;
+        Ok(meta)
+    }
+
+    fn metadata_with_current(&self) -> BagMetadata {
+        let mut files = self.files.clone();
+        if let Some(c) = &self.cur {
+            let mut f = c.info.clone();
+            f.starting_time_ns = c.first.unwrap_or(0);
+            f.duration_ns = c.last.saturating_sub(f.starting_time_ns);
+            files.push(f);
+        }
+        let start = files
+            .iter()
+            .filter(|f| f.message_count > 0)
+            .map(|f| f.starting_time_ns)
+            .min()
+            .unwrap_or(0);
+        let end = files
+            .iter()
+            .filter(|f| f.message_count > 0)
+            .map(|f| f.starting_time_ns + f.duration_ns)
+            .max()
+            .unwrap_or(0);
+        BagMetadata {
+            starting_time_ns: start,
+            duration_ns: end.saturating_sub(start),
+            message_count: self.message_count(),
+            topics: self
+                .topics
+                .values()
+                .map(|(s, n)| TopicMetadata {
+                    name: s.name.clone(),
+                    type_name: s.type_name.clone(),
+                    offered_qos_profiles: s.qos_yaml.clone(),
+                    type_description_hash: s.type_hash.clone(),
+                    message_count: *n,
+                })
+                .collect(),
+            compression: self.opts.compression.name().to_string(),
+            files,
+        }
+    }
+}
+
+fn add_channel(w: &mut mcap::Writer<BufWriter<File>>, spec: &TopicSpec) -> mcap::McapResult<u16> {
+    let schema = w.add_schema(&spec.type_name, "ros2msg", spec.schema.as_bytes())?;
+    let meta = BTreeMap::from([
+        ("offered_qos_profiles".to_string(), spec.qos_yaml.clone()),
+        ("topic_type_hash".to_string(), spec.type_hash.clone()),
+    ]);
+    w.add_channel(schema, &spec.name, "cdr", &meta)
+}
+
+pub(crate) fn mcap_err(path: &Path, e: mcap::McapError) -> BagError {
+    BagError::Mcap {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
