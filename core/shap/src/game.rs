@@ -188,8 +188,12 @@ where
 }
 
 /// The game of a dense network, with the first layer precomputed: for background row `k`,
-/// `z1(S, k) = z1(b_k) + Σ_{i∈S} (x_i − b_ki)·W1[:, i]`, so a coalition row costs |S| column
-/// updates instead of a product; layers 2.. run on blocks of rows with [`Scalar::gemm`].
+/// `z1(S, k) = z1(b_k) + Σ_{i∈S} (x_i − b_ki)·W1[:, i]` with `z1(b_k)` cached. For the complete
+/// coalition list (exact) the rows of one background row form a subset table — each
+/// coalition's `z1` is its parent's (the mask without its highest bit) plus one column update —
+/// so layer 1 costs one vector update per row; for other lists (kernel) a row costs |S| updates.
+/// Layers 2.. run on cache-sized blocks of rows with [`Scalar::gemm`], a scalar output layer as
+/// one fused dot product per row; `v(∅) = Σ_k w_k f(b_k)` is cached.
 #[derive(Debug, Clone)]
 pub struct MlpGame<T: Scalar> {
     net: Mlp<T>,

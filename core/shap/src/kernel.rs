@@ -142,13 +142,20 @@ pub fn kernel_coalitions(m: usize, samples: usize, rng: &mut ChaCha8Rng) -> (Vec
     let mut masks = Vec::new();
     let mut weights = Vec::new();
     if samples >= n_all {
-        // Every coalition with its Shapley-kernel weight (m−1)/(C(m,s)·s·(m−s)).
-        for s in 1..m {
-            let w = (m - 1) as f64 / (binomial(m, s) * (s * (m - s)) as f64);
-            subsets_of_size(m, s, |c| {
-                masks.push(c);
-                weights.push(w);
-            });
+        // Every coalition with its Shapley-kernel weight (m−1)/(C(m,s)·s·(m−s)), in mask order
+        // (the order the network game evaluates fastest).
+        let w: Vec<f64> = (0..m)
+            .map(|s| {
+                if s == 0 {
+                    0.0
+                } else {
+                    (m - 1) as f64 / (binomial(m, s) * (s * (m - s)) as f64)
+                }
+            })
+            .collect();
+        for c in 1..full {
+            masks.push(c);
+            weights.push(w[c.count_ones() as usize]);
         }
         return (masks, weights);
     }
