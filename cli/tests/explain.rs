@@ -110,6 +110,76 @@ fn deep_on_the_paper_actor_reproduces_figure_4() {
 }
 
 #[test]
+fn deep_vs_exact_on_the_paper_actor() {
+    // Every 20th state of the paper route against the whole route as background.
+    let model = ActorModel::load(&paper_model()).unwrap();
+    let log = paper_route_states(&model);
+    let dir = tempfile::tempdir().unwrap();
+    let bg = dir.path().join("route.csv");
+    std::fs::write(&bg, features_csv(&model.feature_names, &log)).unwrap();
+    let some: Vec<[f64; 8]> = log.iter().step_by(20).copied().collect();
+    let states = dir.path().join("states.csv");
+    std::fs::write(&states, features_csv(&model.feature_names, &some)).unwrap();
+    let run = |method: &str| {
+        let out = dir.path().join(format!("{method}.csv"));
+        let o = rlshap(&[
+            "explain",
+            "--model",
+            paper_model().to_str().unwrap(),
+            "--states",
+            states.to_str().unwrap(),
+            "--background",
+            bg.to_str().unwrap(),
+            "--method",
+            method,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{method}: {}", stderr(&o));
+        table(&std::fs::read_to_string(&out).unwrap())
+    };
+    let (h, deep) = run("deep");
+    let (_, exact) = run("exact");
+    let shap: Vec<usize> = (0..h.len())
+        .filter(|&i| h[i].starts_with("shap_"))
+        .collect();
+    let (mut gap, mut size, mut top, mut sign, mut big) = (0.0, 0.0, 0, 0, 0);
+    for (d, e) in deep.iter().zip(&exact) {
+        assert!(d[col(&h, "residual")].abs() < 1e-5);
+        assert!(e[col(&h, "residual")].abs() < 1e-12);
+        assert!((d[col(&h, "base_value")] - e[col(&h, "base_value")]).abs() < 1e-12);
+        for &i in &shap {
+            gap += (d[i] - e[i]).abs();
+            size += e[i].abs();
+            if e[i].abs() > 0.05 {
+                big += 1;
+                sign += usize::from((d[i] > 0.0) == (e[i] > 0.0));
+            }
+        }
+        let arg = |r: &[f64]| {
+            *shap
+                .iter()
+                .max_by(|&&a, &&b| r[a].abs().total_cmp(&r[b].abs()))
+                .unwrap()
+        };
+        top += usize::from(arg(d) == arg(e));
+    }
+    let n = deep.len();
+    eprintln!(
+        "paper actor, {n} states, K = {}: mean |deep − exact| = {:.4}, mean |exact| = {:.4}, \
+         top feature agrees {top}/{n}, sign agrees {sign}/{big} where |exact| > 0.05",
+        log.len(),
+        gap / (n * shap.len()) as f64,
+        size / (n * shap.len()) as f64
+    );
+    // DeepSHAP approximates the interventional values only roughly on this actor (the whole
+    // route measured: mean gap ≈ 50 % of the mean |φ|, top feature 82 %, signs 95 %).
+    assert!(gap < 0.7 * size);
+    assert!(top * 10 >= n * 7);
+    assert!(sign * 100 >= big * 85);
+}
+
+#[test]
 fn exact_on_a_rollout_csv_with_a_kmeans_background() {
     let dir = tempfile::tempdir().unwrap();
     let route = dir.path().join("route.csv");
