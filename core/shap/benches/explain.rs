@@ -2,7 +2,22 @@
 //! background of K = 100 rows; and a 500-state route explained with exact on all cores.
 //!
 //! `cargo bench -p rlshap-shap` (release profile). Benchmark ids name the precision and whether
-//! one core (`1core`) or the whole rayon pool (`par`) is used.
+//! one core (`1core`) or the whole rayon pool (`par`) is used. For figures on a busy machine,
+//! `cargo run --release -p rlshap-shap --example timing` reports the minimum over repetitions.
+//!
+//! Measured on the 2-core VM (AVX-512; matrixmultiply's 128×256×256 sgemm ≈ 137 GFLOP/s), while
+//! other work (a training run holding ~70 % of one core) shared it:
+//!
+//! | what | f32 | f64 |
+//! |---|---|---|
+//! | exact, 1 core, block 256 (min / criterion mean) | 12.5–13.8 / 15.3 ms | 30.7 / 44.6 ms |
+//! | exact, coalitions on 2 threads (second core busy) | 14.8 ms | 32.0 ms |
+//! | deep, 1 core (min / criterion mean) | 0.18 / 0.28 ms | 0.34 / 0.38 ms |
+//! | kernel, all 126 coalitions / 64 sampled, 1 core | ≈ exact / 12.3 ms | |
+//! | route of 500 states, exact, 2 threads over states | 64–67 states/s | 28 states/s |
+//!
+//! Additivity `|φ0 + Σφ − f(x)|` of exact is ≈ 1e-16 in both precisions (the Shapley
+//! combination is in f64 and `v(N) = f(x)`, `v(∅) = φ0` exactly); deep's is ≈ 1e-7 in f32.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use nalgebra::{DMatrix, DVector};
