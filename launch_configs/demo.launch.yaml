@@ -9,7 +9,13 @@ launch:
   - arg: {name: episodes, default: "1"}
   - arg: {name: model, default: "", description: "actor file; empty: the shipped actor"}
   - arg: {name: background, default: "", description: "background CSV; empty: the model's own"}
-  - arg: {name: subscribers, default: "2", description: "state subscribers sim_node waits for"}
+  - arg: {name: bag, default: "bags/demo_{time}", description: "bag directory to record; {time} = start time"}
+  - arg: {name: subscribers, default: "3", description: "state subscribers sim_node waits for"}
+  - executable:
+      cmd: recorder_node --output '$(var bag)'
+      name: recorder_node
+      output: screen
+      sigterm_timeout: "10"
   - executable:
       cmd: policy_node --model '$(var model)'
       name: policy_node

@@ -201,7 +201,7 @@ fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
             "launch",
             launch_file.to_str().unwrap(),
             &bg_arg,
-            "subscribers:=3",
+            "subscribers:=4",
         ],
         domain,
     );

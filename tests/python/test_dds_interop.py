@@ -62,7 +62,7 @@ def test_cyclone_receives_live_state_and_explanations():
                        capture_output=True)
         log = open(os.path.join(d, "launch.log"), "w")
         launch = subprocess.Popen([RLSHAP, "launch", str(ROOT / "launch_configs/demo.launch.yaml"),
-                                   f"background:={bg}", "subscribers:=3", "method:=deep"],
+                                   f"background:={bg}", "subscribers:=4", "method:=deep"],
                                   env=env(domain), stdout=log, stderr=subprocess.STDOUT)
         try:
             got_states = take_until(states, lambda g: any(s.terminated for s in g), 90)

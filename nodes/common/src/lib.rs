@@ -9,6 +9,7 @@ pub mod join;
 pub mod logging;
 pub mod model;
 pub mod qos;
+pub mod raw;
 pub mod ros;
 pub mod shutdown;
 pub mod topics;

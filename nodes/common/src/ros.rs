@@ -32,6 +32,7 @@ pub fn domain_id() -> Result<u16> {
 /// A node of the suite.
 pub struct RosNode {
     pub node: Node,
+    ctx: Context,
     name: String,
 }
 
@@ -53,6 +54,7 @@ impl RosNode {
             .build()
             .with_context(|| format!("creating a DDS participant on domain {domain}"))?;
         let ctx = Context::from_domain_participant(dp).context("creating the ROS 2 context")?;
+        let ctx2 = ctx.clone();
         let node_name =
             NodeName::new("/", name).map_err(|e| anyhow!("node name '{name}': {e:?}"))?;
         let mut node = ctx
@@ -69,12 +71,18 @@ impl RosNode {
         tracing::info!(node = name, domain, loopback, "ROS 2 node up");
         Ok(RosNode {
             node,
+            ctx: ctx2,
             name: name.to_string(),
         })
     }
 
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// The underlying DDS participant (for raw, undecoded readers).
+    pub fn participant(&self) -> rustdds::DomainParticipant {
+        self.ctx.domain_participant()
     }
 
     fn topic<T: RosMsg>(&mut self, topic: &str, qos: &QosProfile) -> Result<rustdds::Topic> {

@@ -1,0 +1,17 @@
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = rlshap_recorder_node::Args::parse();
+    rlshap_node::logging::init("recorder_node");
+    let result = rlshap_node::shutdown::Shutdown::install()
+        .map_err(anyhow::Error::from)
+        .and_then(|sd| rlshap_recorder_node::run(args, sd));
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("recorder_node: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

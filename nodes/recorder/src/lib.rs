@@ -1,0 +1,271 @@
+//! `recorder_node`: subscribes to the suite's topics without decoding them and writes every
+//! payload, exactly as received, to a rosbag2 (Jazzy) bag: `metadata.yaml` plus MCAP files.
+//! `log_time` is the receive time, `publish_time` the source timestamp. The bag is finalized
+//! (summary, indexes, metadata.yaml) on SIGINT and SIGTERM; a killed recorder leaves complete
+//! chunks that `rlshap bag recover` restores.
+
+use anyhow::{anyhow, bail, Context, Result};
+use clap::{Parser, ValueEnum};
+use rlshap_bag::{offered_qos_yaml, BagOptions, BagWriter, Compression, TopicSpec};
+use rlshap_msgs::{
+    schema_text, type_hash, AccelerationCommand, Clock, DiagnosticArray, Explanation, RosMsg,
+    SpeedLimitPreview, VehicleState,
+};
+use rlshap_node::qos::{clock_profile, diagnostics_profile, QosDurability, QosReliability};
+use rlshap_node::raw::RawSub;
+use rlshap_node::shutdown::Shutdown;
+use rlshap_node::{QosArgs, RosNode, Topics};
+use ros2_client::dds::rustdds::mio1;
+use ros2_client::ros2::LogLevel;
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CompressionArg {
+    None,
+    Zstd,
+    Lz4,
+}
+
+/// Records the suite to a rosbag2 MCAP bag.
+#[derive(Debug, Parser)]
+#[command(name = "recorder_node", version, about)]
+pub struct Args {
+    /// Bag directory to create (must not exist, or be empty); `{time}` is replaced by the start
+    /// time (UTC, YYYYMMDD_HHMMSS).
+    #[arg(long, short, default_value = "bags/rlshap_{time}")]
+    pub output: String,
+    /// Topics to record (default: all of the suite's, /clock and /diagnostics).
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Vec<String>,
+    /// Chunk compression.
+    #[arg(long, value_enum, default_value_t = CompressionArg::None)]
+    pub compression: CompressionArg,
+    /// Chunk size in bytes.
+    #[arg(long, default_value_t = 768 * 1024)]
+    pub chunk_size: u64,
+    /// Start a new MCAP file after this many bytes.
+    #[arg(long)]
+    pub max_bag_size: Option<u64>,
+    /// Start a new MCAP file after this many seconds.
+    #[arg(long)]
+    pub max_bag_duration: Option<f64>,
+    /// On shutdown, keep recording until the topics are quiet this long (ms), at most 3 s.
+    #[arg(long, default_value_t = 300)]
+    pub quiet_ms: u64,
+    /// Namespace of the suite's topics.
+    #[arg(long, default_value = Topics::DEFAULT_NAMESPACE)]
+    pub namespace: String,
+    /// Keep DDS traffic on 127.0.0.1.
+    #[arg(long)]
+    pub loopback: bool,
+    #[command(flatten)]
+    pub qos: QosArgs,
+}
+
+fn spec<T: RosMsg>(
+    topic: &str,
+    depth: usize,
+    reliable: bool,
+    transient: bool,
+) -> Result<TopicSpec> {
+    Ok(TopicSpec {
+        name: topic.to_string(),
+        type_name: T::TYPE_NAME.to_string(),
+        schema: schema_text(T::TYPE_NAME)?,
+        type_hash: type_hash(T::TYPE_NAME)?,
+        qos_yaml: offered_qos_yaml(depth, reliable, transient),
+    })
+}
+
+/// The known topics and how they are published.
+fn known_topics(t: &Topics, q: &QosArgs) -> Result<Vec<(TopicSpec, ros2_client::QosProfile)>> {
+    let (d, rel, tl) = (
+        q.qos_depth as usize,
+        q.qos_reliability == QosReliability::Reliable,
+        q.qos_durability == QosDurability::TransientLocal,
+    );
+    let suite = q.profile();
+    Ok(vec![
+        (spec::<VehicleState>(&t.state, d, rel, tl)?, suite.clone()),
+        (
+            spec::<SpeedLimitPreview>(&t.preview, d, rel, tl)?,
+            suite.clone(),
+        ),
+        (
+            spec::<AccelerationCommand>(&t.command, d, rel, tl)?,
+            suite.clone(),
+        ),
+        (spec::<Explanation>(&t.explanation, d, rel, tl)?, suite),
+        (spec::<Clock>(&t.clock, 1, true, false)?, clock_profile()),
+        (
+            spec::<DiagnosticArray>(&t.diagnostics, 10, true, false)?,
+            diagnostics_profile(),
+        ),
+    ])
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// `YYYYMMDD_HHMMSS` (UTC) of a UNIX time in seconds.
+fn utc_stamp(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}_{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
+    let topics = Topics::new(&args.namespace).map_err(anyhow::Error::msg)?;
+    let known = known_topics(&topics, &args.qos)?;
+    let selected: Vec<(TopicSpec, ros2_client::QosProfile)> = if args.topics.is_empty() {
+        known
+    } else {
+        let mut v = Vec::new();
+        for t in &args.topics {
+            match known.iter().find(|(s, _)| &s.name == t) {
+                Some(k) => v.push(k.clone()),
+                None => bail!(
+                    "unknown topic '{t}' (the recorder knows: {})",
+                    known
+                        .iter()
+                        .map(|(s, _)| s.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            }
+        }
+        v
+    };
+    let dir = PathBuf::from(
+        args.output
+            .replace("{time}", &utc_stamp(now_ns() / 1_000_000_000)),
+    );
+    let compression = match args.compression {
+        CompressionArg::None => Compression::None,
+        CompressionArg::Zstd => Compression::Zstd,
+        CompressionArg::Lz4 => Compression::Lz4,
+    };
+    let opts = BagOptions {
+        dir: dir.clone(),
+        compression,
+        chunk_size: args.chunk_size,
+        split_bytes: args.max_bag_size,
+        split_duration_ns: args
+            .max_bag_duration
+            .filter(|d| *d > 0.0)
+            .map(|d| (d * 1e9) as u64),
+    };
+    let mut bag = BagWriter::create(opts).map_err(|e| anyhow!("{e}"))?;
+
+    let ros = RosNode::new("recorder_node", args.loopback)?;
+    let dp = ros.participant();
+    let poll = mio1::Poll::new().context("creating a poll")?;
+    let mut subs = Vec::new();
+    for (i, (spec, qos)) in selected.into_iter().enumerate() {
+        let mut sub = RawSub::new(&dp, &spec.name, &spec.type_name, &qos)?;
+        sub.register(&poll, i)?;
+        bag.add_topic(spec).map_err(|e| anyhow!("{e}"))?;
+        subs.push(sub);
+    }
+    let mut poll = poll;
+    let mut events = mio1::Events::with_capacity(64);
+    ros.log(
+        LogLevel::Info,
+        &format!("recording {} topics to {}", subs.len(), dir.display()),
+    );
+
+    let mut failure: Option<String> = None;
+    let mut stop_since: Option<Instant> = None;
+    let mut last_msg = Instant::now();
+    loop {
+        if shutdown.requested() {
+            let since = *stop_since.get_or_insert_with(Instant::now);
+            // Keep what is still in flight: stop once quiet, at most 3 s after the signal.
+            if last_msg.elapsed() >= Duration::from_millis(args.quiet_ms)
+                || since.elapsed() >= Duration::from_secs(3)
+            {
+                break;
+            }
+        }
+        let _ = poll.poll(&mut events, Some(Duration::from_millis(20)));
+        for sub in &subs {
+            for s in sub.drain() {
+                let log_time = now_ns();
+                last_msg = Instant::now();
+                if let Err(e) = bag.write(
+                    &sub.topic,
+                    log_time,
+                    s.source_time_ns.unwrap_or(log_time),
+                    &s.data,
+                ) {
+                    failure = Some(e.to_string());
+                    break;
+                }
+            }
+            if failure.is_some() {
+                break;
+            }
+        }
+        if failure.is_some() {
+            break;
+        }
+    }
+    let count = bag.message_count();
+    if let Some(f) = &failure {
+        ros.log(
+            LogLevel::Error,
+            &format!("writing failed after {count} messages: {f}"),
+        );
+    }
+    // Finalize even after a write failure: what was written stays readable.
+    let finished = bag.finish();
+    match (&failure, finished) {
+        (None, Ok(meta)) => {
+            ros.log(LogLevel::Info, &format!("bag written: {} ({} messages, {:.1} s)", dir.display(), meta.message_count, meta.duration_ns as f64 / 1e9));
+            println!("bag: {}", dir.display());
+            Ok(())
+        }
+        (Some(f), Ok(_)) => Err(anyhow!("recording to {} stopped: {f}; the bag holds the {count} messages before the failure", dir.display())),
+        (Some(f), Err(e)) => Err(anyhow!("recording to {} stopped: {f}; finishing the bag also failed: {e} (try `rlshap bag recover`)", dir.display())),
+        (None, Err(e)) => Err(anyhow!("finishing {}: {e} (try `rlshap bag recover`)", dir.display())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps() {
+        assert_eq!(utc_stamp(0), "19700101_000000");
+        assert_eq!(utc_stamp(1_798_000_000), "20261223_042640");
+        assert_eq!(utc_stamp(951_782_400), "20000229_000000");
+    }
+
+    #[test]
+    fn known_topics_have_schemas_and_hashes() {
+        let k = known_topics(&Topics::default(), &QosArgs::default()).unwrap();
+        assert_eq!(k.len(), 6);
+        assert!(k.iter().all(|(s, _)| s.type_hash.starts_with("RIHS01_")
+            && s.schema.contains("MSG: builtin_interfaces/Time")));
+    }
+}
