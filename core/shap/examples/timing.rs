@@ -5,7 +5,9 @@ use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rlshap_nn::{Activation, Layer, Mlp};
-use rlshap_shap::{BackgroundSet, DeepExplainer, DeepScratch, ExactExplainer, Explainer};
+use rlshap_shap::{
+    BackgroundSet, DeepExplainer, DeepScratch, ExactExplainer, Explainer, KernelExplainer,
+};
 use std::time::Instant;
 
 const M: usize = 7;
@@ -59,7 +61,7 @@ fn report(what: &str, reps: usize, f: impl FnMut()) {
     );
 }
 
-/// `timing [exact] [deep] [route]` (default: all).
+/// `timing [exact] [kernel] [deep] [route]` (default: all).
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let want = |w: &str| args.is_empty() || args.iter().any(|a| a == w);
@@ -96,6 +98,22 @@ fn main() {
         report("exact f64 all cores (coalitions)", 20, || {
             std::hint::black_box(e.explain(&x).expect("x"));
         });
+    }
+    if want("kernel") {
+        let e = ExactExplainer::new(&net32, &bg).expect("e");
+        let k_all = KernelExplainer::new(&net32, &bg, 2062).expect("k");
+        let k_64 = KernelExplainer::new(&net32, &bg, 64).expect("k");
+        for _ in 0..2 {
+            report("exact f32 1core", 20, || {
+                std::hint::black_box(e.explain(&x).expect("x"));
+            });
+            report("kernel f32 1core, all 126 coalitions", 20, || {
+                std::hint::black_box(k_all.explain(&x).expect("x"));
+            });
+            report("kernel f32 1core, 64 coalitions", 20, || {
+                std::hint::black_box(k_64.explain(&x).expect("x"));
+            });
+        }
     }
     if want("deep") {
         let d = DeepExplainer::new(&net32, &bg).expect("d");
