@@ -20,6 +20,8 @@ pub enum Command {
     Explain(crate::commands::explain::ExplainArgs),
     /// Run a ROS 2 YAML launch file without ROS (spawn the nodes, prefix their logs, stop cleanly).
     Launch(crate::commands::launch::LaunchArgs),
+    /// Inspect, check and recover rosbag2 MCAP bags.
+    Bag(crate::commands::bag::BagArgs),
     /// Show the suite's ROS 2 message types: names, RIHS01 hashes, ros2msg schemas.
     Msgs(crate::commands::msgs::MsgsArgs),
     /// Train a DDPG agent on random tracks and write the actor model file.

@@ -1,3 +1,4 @@
+pub mod bag;
 pub mod eval;
 pub mod explain;
 pub mod launch;
@@ -13,6 +14,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Explain(a) => explain::run(a),
         Command::Msgs(a) => msgs::run(a),
         Command::Launch(a) => launch::run(a),
+        Command::Bag(a) => bag::run(a),
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),
     }
