@@ -1,0 +1,78 @@
+//! Reads a recorded bag into the plain route data the figures and summaries use.
+
+use crate::error::input;
+use anyhow::Result;
+use rlshap_bag::Bag;
+use rlshap_msgs::{cdr, AccelerationCommand, Explanation, RosMsg, SpeedLimitPreview, VehicleState};
+use rlshap_plot::{Route, RouteStep, StepExplanation};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The first episode of a bag: every state that got a command, with its preview's speed limit,
+/// the command's action and the explanation when there is one. Errors (not a bag, truncated,
+/// no vehicle states) name the bag.
+pub fn route_from_bag(path: &Path) -> Result<Route> {
+    let bag = Bag::open(path).map_err(input)?;
+    let msgs = bag.messages().map_err(|e| input(format!("{e} (a recording whose recorder was killed can be repaired with `rlshap bag recover`)")))?;
+    let mut states: BTreeMap<(u32, u32), VehicleState> = BTreeMap::new();
+    let mut limits: BTreeMap<(u32, u32), f64> = BTreeMap::new();
+    let mut actions: BTreeMap<(u32, u32), f64> = BTreeMap::new();
+    let mut expl: BTreeMap<(u32, u32), Explanation> = BTreeMap::new();
+    let bad = |topic: &str, e: rlshap_msgs::MsgError| input(format!("{}: a message on {topic} does not decode: {e}", path.display()));
+    for m in &msgs {
+        match m.type_name.as_str() {
+            t if t == VehicleState::TYPE_NAME => {
+                let s: VehicleState = cdr::decode(&m.data).map_err(|e| bad(&m.topic, e))?;
+                states.insert((s.episode, s.step), s);
+            }
+            t if t == SpeedLimitPreview::TYPE_NAME => {
+                let p: SpeedLimitPreview = cdr::decode(&m.data).map_err(|e| bad(&m.topic, e))?;
+                limits.insert((p.episode, p.step), p.current_limit);
+            }
+            t if t == AccelerationCommand::TYPE_NAME => {
+                let c: AccelerationCommand = cdr::decode(&m.data).map_err(|e| bad(&m.topic, e))?;
+                actions.insert((c.episode, c.step), c.action);
+            }
+            t if t == Explanation::TYPE_NAME => {
+                let e: Explanation = cdr::decode(&m.data).map_err(|e| bad(&m.topic, e))?;
+                expl.insert((e.episode, e.step), e);
+            }
+            _ => {}
+        }
+    }
+    let Some(&(episode, _)) = states.keys().next() else {
+        return Err(input(format!("{}: the bag holds no vehicle states", path.display())));
+    };
+    let t0 = states.values().find(|s| s.episode == episode).map_or(0.0, |s| s.header.stamp.as_secs_f64());
+    let (mut feature_names, mut method, mut model_id) = (Vec::new(), String::new(), String::new());
+    let mut steps = Vec::new();
+    for ((ep, step), s) in states.range((episode, 0)..=(episode, u32::MAX)) {
+        let Some(&action) = actions.get(&(*ep, *step)) else { continue };
+        let explanation = expl.get(&(*ep, *step)).map(|e| {
+            if feature_names.is_empty() {
+                feature_names = e.feature_names.clone();
+                method = e.method.clone();
+                model_id = e.model_id.clone();
+            }
+            StepExplanation {
+                base_value: e.base_value,
+                model_output: e.model_output,
+                shap: e.shap_values.clone(),
+                feature_values: e.feature_values.clone(),
+            }
+        });
+        steps.push(RouteStep {
+            step: *step,
+            time: s.header.stamp.as_secs_f64() - t0,
+            position: s.position,
+            velocity: s.velocity,
+            speed_limit: limits.get(&(*ep, *step)).copied().unwrap_or(f64::NAN),
+            action,
+            explanation,
+        });
+    }
+    if steps.is_empty() {
+        return Err(input(format!("{}: no vehicle state of episode {episode} has a command", path.display())));
+    }
+    Ok(Route { feature_names, method, model_id, steps })
+}
