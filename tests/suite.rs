@@ -166,41 +166,19 @@ impl Recorder {
     }
 }
 
-/// A background CSV for the paper actor (which stores none): the states of a rollout.
-fn background_csv(dir: &Path) -> PathBuf {
-    let p = dir.join("bg.csv");
-    let st = Command::new(bin("rlshap"))
-        .args(["rollout", "--preset", "paper", "--constant", "0.6", "--out"])
-        .arg(&p)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    // Keep it small: every 10th row (and the header).
-    let text = std::fs::read_to_string(&p).unwrap();
-    let thin: Vec<&str> = text
-        .lines()
-        .enumerate()
-        .filter(|(i, _)| *i == 0 || i % 10 == 1)
-        .map(|(_, l)| l)
-        .collect();
-    std::fs::write(&p, thin.join("\n") + "\n").unwrap();
-    p
-}
-
 #[test]
 fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
     let domain = 61;
     let dir = tempfile::tempdir().unwrap();
-    let bg = background_csv(dir.path());
     let mut rec = Recorder::new(domain);
     let launch_file = root().join("launch_configs/demo.launch.yaml");
-    let bg_arg = format!("background:={}", bg.display());
+    let bag_arg = format!("bag:={}", dir.path().join("demo").display());
     let mut launch = spawn(
         "rlshap",
         &[
             "launch",
             launch_file.to_str().unwrap(),
-            &bg_arg,
+            &bag_arg,
             "subscribers:=4",
         ],
         domain,
@@ -265,7 +243,7 @@ fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
 
     // The live explanations equal an offline explanation of the same states.
     let model = rlshap_node::model::load(None).unwrap();
-    let bgset = rlshap_node::explain::background(&model, Some(&bg)).unwrap();
+    let bgset = rlshap_node::explain::background(&model, None).unwrap();
     let ex = rlshap_node::explain::build(
         rlshap_node::explain::Method::Exact,
         &model,

@@ -110,7 +110,8 @@ def test_cyclone_publisher_drives_policy_node_and_bad_input_is_survived():
     w_trunc = DataWriter(dp2, Topic(dp2, "rt/longicontrol/vehicle_state", TruncatedVehicleState, qos=QOS), qos=QOS)
     dp3 = DomainParticipant(domain)
     w_wrong = DataWriter(dp3, Topic(dp3, "rt/longicontrol/vehicle_state", String, qos=QOS), qos=QOS)
-    policy = subprocess.Popen([str(TARGET / "policy_node")], env=env(domain), stdout=subprocess.PIPE,
+    paper_actor = str(ROOT / "models/paper_ddpg_actor.safetensors")
+    policy = subprocess.Popen([str(TARGET / "policy_node"), "--model", paper_actor], env=env(domain), stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.time() + 30

@@ -5,10 +5,17 @@ use rlshap_nn::model::ActorModel;
 use std::path::Path;
 
 /// Name of the embedded default actor.
-pub const EMBEDDED_NAME: &str = "paper_ddpg_actor.safetensors";
-const EMBEDDED: &[u8] = include_bytes!("../../../models/paper_ddpg_actor.safetensors");
+pub const EMBEDDED_NAME: &str = "ddpg_longicontrol.safetensors";
+const EMBEDDED: &[u8] = include_bytes!("../../../models/ddpg_longicontrol.safetensors");
 
-/// Loads `path`, or the embedded default actor when `None`. Errors name the file.
+/// The paper authors' actor (8 inputs, no background), shipped as data in `models/`.
+pub fn paper_actor_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../models/paper_ddpg_actor.safetensors")
+}
+
+/// Loads `path`, or the embedded default actor (our trained DDPG actor) when `None`. Errors
+/// name the file.
 pub fn load(path: Option<&Path>) -> Result<ActorModel> {
     match path {
         Some(p) => ActorModel::load(p).map_err(|e| anyhow!("{e}")),

@@ -158,7 +158,8 @@ mod tests {
 
     #[test]
     fn joins_explains_and_is_additive() {
-        let model = rlshap_node::model::load(None).unwrap();
+        let model =
+            rlshap_node::model::load(Some(&rlshap_node::model::paper_actor_path())).unwrap();
         // A background from a few states around the test state (raw units, 8 features).
         let mut bg_csv = model.feature_names.join(",") + "\n";
         for k in 0..20 {

@@ -144,7 +144,8 @@ mod tests {
     use super::*;
 
     fn core() -> PolicyCore {
-        PolicyCore::new(rlshap_node::model::load(None).unwrap(), 0.0).unwrap()
+        let paper = rlshap_node::model::paper_actor_path();
+        PolicyCore::new(rlshap_node::model::load(Some(&paper)).unwrap(), 0.0).unwrap()
     }
 
     fn msgs(step: u32, v: f64) -> (VehicleState, SpeedLimitPreview) {
