@@ -13,12 +13,21 @@ use std::path::Path;
 /// no vehicle states) name the bag.
 pub fn route_from_bag(path: &Path) -> Result<Route> {
     let bag = Bag::open(path).map_err(input)?;
-    let msgs = bag.messages().map_err(|e| input(format!("{e} (a recording whose recorder was killed can be repaired with `rlshap bag recover`)")))?;
+    let msgs = bag.messages().map_err(|e| {
+        input(format!(
+            "{e} (a recording whose recorder was killed can be repaired with `rlshap bag recover`)"
+        ))
+    })?;
     let mut states: BTreeMap<(u32, u32), VehicleState> = BTreeMap::new();
     let mut limits: BTreeMap<(u32, u32), f64> = BTreeMap::new();
     let mut actions: BTreeMap<(u32, u32), f64> = BTreeMap::new();
     let mut expl: BTreeMap<(u32, u32), Explanation> = BTreeMap::new();
-    let bad = |topic: &str, e: rlshap_msgs::MsgError| input(format!("{}: a message on {topic} does not decode: {e}", path.display()));
+    let bad = |topic: &str, e: rlshap_msgs::MsgError| {
+        input(format!(
+            "{}: a message on {topic} does not decode: {e}",
+            path.display()
+        ))
+    };
     for m in &msgs {
         match m.type_name.as_str() {
             t if t == VehicleState::TYPE_NAME => {
@@ -41,13 +50,21 @@ pub fn route_from_bag(path: &Path) -> Result<Route> {
         }
     }
     let Some(&(episode, _)) = states.keys().next() else {
-        return Err(input(format!("{}: the bag holds no vehicle states", path.display())));
+        return Err(input(format!(
+            "{}: the bag holds no vehicle states",
+            path.display()
+        )));
     };
-    let t0 = states.values().find(|s| s.episode == episode).map_or(0.0, |s| s.header.stamp.as_secs_f64());
+    let t0 = states
+        .values()
+        .find(|s| s.episode == episode)
+        .map_or(0.0, |s| s.header.stamp.as_secs_f64());
     let (mut feature_names, mut method, mut model_id) = (Vec::new(), String::new(), String::new());
     let mut steps = Vec::new();
     for ((ep, step), s) in states.range((episode, 0)..=(episode, u32::MAX)) {
-        let Some(&action) = actions.get(&(*ep, *step)) else { continue };
+        let Some(&action) = actions.get(&(*ep, *step)) else {
+            continue;
+        };
         let explanation = expl.get(&(*ep, *step)).map(|e| {
             if feature_names.is_empty() {
                 feature_names = e.feature_names.clone();
@@ -72,7 +89,15 @@ pub fn route_from_bag(path: &Path) -> Result<Route> {
         });
     }
     if steps.is_empty() {
-        return Err(input(format!("{}: no vehicle state of episode {episode} has a command", path.display())));
+        return Err(input(format!(
+            "{}: no vehicle state of episode {episode} has a command",
+            path.display()
+        )));
     }
-    Ok(Route { feature_names, method, model_id, steps })
+    Ok(Route {
+        feature_names,
+        method,
+        model_id,
+        steps,
+    })
 }
