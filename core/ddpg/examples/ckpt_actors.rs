@@ -17,7 +17,10 @@ fn main() {
     };
     let (seed, n) = (t.cfg.train.eval_seed, t.cfg.train.eval_episodes);
     println!("checkpoint at step {}", t.step);
-    for (name, actor) in [("online", &t.agent.actor), ("target", &t.agent.actor_target)] {
+    for (name, actor) in [
+        ("online", &t.agent.actor),
+        ("target", &t.agent.actor_target),
+    ] {
         let r = evaluate_random(seed, n, &mut actor_policy(actor));
         let r5 = evaluate_random(5, n, &mut actor_policy(actor));
         println!(

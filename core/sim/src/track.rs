@@ -422,11 +422,15 @@ impl TrackSource {
     /// Builds the environment; errors name the file (and line) or preset.
     pub fn env(&self, cfg: crate::EnvConfig) -> Result<crate::Env, String> {
         Ok(match self {
-            TrackSource::Preset(name) => crate::Env::fixed(Track::preset(name).map_err(|e| e.to_string())?, cfg),
+            TrackSource::Preset(name) => {
+                crate::Env::fixed(Track::preset(name).map_err(|e| e.to_string())?, cfg)
+            }
             TrackSource::Seed(seed) => crate::Env::random(*seed, cfg),
             TrackSource::File(path) => {
-                let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-                let track = Track::from_json_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+                let text = std::fs::read_to_string(path)
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
+                let track =
+                    Track::from_json_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
                 crate::Env::fixed(track, cfg)
             }
         })
