@@ -22,6 +22,9 @@ pub enum Command {
     Launch(crate::commands::launch::LaunchArgs),
     /// Inspect, check and recover rosbag2 MCAP bags.
     Bag(crate::commands::bag::BagArgs),
+    /// Draw a bag's RL-SHAP figures (course, RL-SHAP diagram, single-state breakdown) and
+    /// print per-feature SHAP statistics.
+    Plot(crate::commands::plot::PlotArgs),
     /// Show the suite's ROS 2 message types: names, RIHS01 hashes, ros2msg schemas.
     Msgs(crate::commands::msgs::MsgsArgs),
     /// Train a DDPG agent on random tracks and write the actor model file.

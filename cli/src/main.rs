@@ -1,6 +1,5 @@
 //! `rlshap`: the project's command line. Each subcommand lives in `commands/`.
 
-#[allow(dead_code)] // used by `rlshap plot` (in progress)
 mod bagread;
 mod cli;
 mod commands;

@@ -3,6 +3,7 @@ pub mod eval;
 pub mod explain;
 pub mod launch;
 pub mod msgs;
+pub mod plot;
 pub mod rollout;
 pub mod train;
 
@@ -15,6 +16,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Msgs(a) => msgs::run(a),
         Command::Launch(a) => launch::run(a),
         Command::Bag(a) => bag::run(a),
+        Command::Plot(a) => plot::run(a),
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),
     }

@@ -69,7 +69,7 @@ pub struct RouteStep {
     pub position: f64,
     /// Vehicle speed, m/s.
     pub velocity: f64,
-    /// Current speed limit, m/s.
+    /// Current speed limit, m/s; NaN where unknown (no preview for the step).
     pub speed_limit: f64,
     /// The policy's action in [−1, 1].
     pub action: f64,
@@ -215,8 +215,6 @@ impl Figure {
 pub enum PlotError {
     #[error("the route has no steps")]
     EmptyRoute,
-    #[error("the route names no features")]
-    NoFeatures,
     #[error("the route has no explanations (no SHAP values for any step)")]
     NoExplanations,
     #[error("step {step}: {what} has {got} values, the route has {expected} features")]

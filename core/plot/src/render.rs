@@ -459,13 +459,16 @@ impl<'a> RouteFigure<'a> {
         last: bool,
     ) -> Result<PixelRect, PlotError> {
         let steps = &self.route.steps;
+        // f64::max skips NaN (unknown limits).
         let top = steps
             .iter()
             .map(|s| s.velocity.max(s.speed_limit))
             .fold(0.0, f64::max);
         let y = (0.0, (top * 1.12).max(1.0));
         let mut chart = self.chart(area, y, last)?;
-        self.curve(&mut chart, LIMIT, 2, |j| Some(steps[j].speed_limit))?;
+        self.curve(&mut chart, LIMIT, 2, |j| {
+            Some(steps[j].speed_limit).filter(|v| v.is_finite())
+        })?;
         self.curve(&mut chart, CURVE, 2, |j| Some(steps[j].velocity))?;
         self.marker(&mut chart, y)?;
         // Legend in the upper right corner of the plotting area.

@@ -91,21 +91,18 @@ impl Route {
             .count()
     }
 
-    /// Checks that the route can be drawn: steps exist, features are named, every explanation
-    /// has one value per feature and every number is finite.
+    /// Checks that the route can be drawn: steps exist, every explanation has one value per
+    /// feature and every number is finite (except the speed limit: NaN means unknown and leaves
+    /// a gap in its curve).
     pub fn validate(&self) -> Result<(), PlotError> {
         if self.steps.is_empty() {
             return Err(PlotError::EmptyRoute);
-        }
-        if self.feature_names.is_empty() {
-            return Err(PlotError::NoFeatures);
         }
         let n = self.feature_names.len();
         for s in &self.steps {
             finite(s.step, "time", s.time)?;
             finite(s.step, "position", s.position)?;
             finite(s.step, "velocity", s.velocity)?;
-            finite(s.step, "speed_limit", s.speed_limit)?;
             finite(s.step, "action", s.action)?;
             let Some(e) = &s.explanation else { continue };
             for (what, v) in [("shap", &e.shap), ("feature_values", &e.feature_values)] {
@@ -134,11 +131,13 @@ impl Route {
 
     /// [`Route::validate`], and at least one step is explained.
     pub fn validate_explained(&self) -> Result<(), PlotError> {
-        self.validate()?;
+        if self.steps.is_empty() {
+            return Err(PlotError::EmptyRoute);
+        }
         if self.explained() == 0 {
             return Err(PlotError::NoExplanations);
         }
-        Ok(())
+        self.validate()
     }
 
     /// The index into [`Route::steps`] of the chosen state; it is always an explained step.

@@ -421,7 +421,16 @@ fn bad_input_is_an_error_not_a_panic() {
     ));
     let mut nameless = route.clone();
     nameless.feature_names.clear();
-    assert_eq!(summary(&nameless).unwrap_err(), PlotError::NoFeatures);
+    assert!(matches!(
+        summary(&nameless),
+        Err(PlotError::FeatureCount { expected: 0, .. })
+    ));
+    // An unknown speed limit (no preview for a step) is a gap, not an error.
+    let mut gap = route.clone();
+    gap.steps[30].speed_limit = f64::NAN;
+    let fig = render_course(&gap, &opts, Format::Png).unwrap();
+    let speed = inner(fig.panel(PanelKind::Speed).unwrap());
+    assert!(png(&fig).count(speed, |p| p == Rgb(255, 127, 14)) > 300);
     // A single step, or all steps at one position: drawn, not a division by zero.
     let mut one = route.clone();
     one.steps.truncate(1);
