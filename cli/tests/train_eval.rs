@@ -202,3 +202,23 @@ fn bad_inputs_are_clear_errors_with_exit_code_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("cut.safetensors"), "{}", stderr(&o));
 }
+
+#[test]
+fn shipped_model_beats_the_original_best_and_drives_the_paper_route() {
+    let model =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/ddpg_longicontrol.safetensors");
+    let m = model.to_str().unwrap();
+    let o = rlshap(&["eval", m, "--json"], Path::new("."));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().last().unwrap()).unwrap();
+    let r = v["mean_return"].as_f64().unwrap();
+    assert!(r > -116.7, "{r}");
+    assert_eq!(v["finished_share"].as_f64().unwrap(), 1.0);
+    let o = rlshap(&["eval", m, "--json", "--preset", "paper"], Path::new("."));
+    let v: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&o.stdout).lines().last().unwrap()).unwrap();
+    let e = &v["episodes"][0];
+    assert_eq!(e["finished"].as_bool(), Some(true));
+    assert!(e["over_limit_share"].as_f64().unwrap() < 0.02, "{e}");
+}

@@ -117,6 +117,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
 
     let start = Instant::now();
     let elapsed0 = trainer.elapsed_s;
+    let step0 = trainer.step;
     let csv_path = run_dir.join("curve.csv");
     let png_path = run_dir.join("curve.png");
     let out = a.out.clone();
@@ -174,7 +175,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         "done: {} steps in {:.0} s ({:.0} steps/s this session); best eval {:.2} at step {}; model {}; checkpoint {}",
         trainer.step,
         trainer.elapsed_s,
-        (trainer.step as f64) / start.elapsed().as_secs_f64().max(1e-9),
+        (trainer.step - step0) as f64 / start.elapsed().as_secs_f64().max(1e-9),
         best.map_or(f64::NAN, |b| b.eval_mean_return),
         best.map_or(0, |b| b.step),
         a.out.display(),

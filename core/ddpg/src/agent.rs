@@ -129,7 +129,9 @@ impl Agent {
 
     /// The deterministic action `μ(s)` for one normalized state (no allocation).
     pub fn act(&mut self, obs: &[f32]) -> f32 {
-        let y = self.actor.forward_one(&mut self.scratch.ws_act1, obs);
+        // The packed-GEMM path (not `Mlp::forward_one`): it is what the shipped model's run
+        // used, so its checkpoints resume bit-exactly.
+        let y = self.actor.forward_ws(&mut self.scratch.ws_act1, obs, 1);
         y[0]
     }
 
