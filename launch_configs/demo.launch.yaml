@@ -10,9 +10,10 @@ launch:
   - arg: {name: model, default: "", description: "actor file; empty: the shipped actor"}
   - arg: {name: background, default: "", description: "background CSV; empty: the model's own"}
   - arg: {name: bag, default: "bags/demo_{time}", description: "bag directory to record; {time} = start time"}
+  - arg: {name: compression, default: none, description: "bag chunk compression: none, zstd or lz4"}
   - arg: {name: subscribers, default: "3", description: "state subscribers sim_node waits for"}
   - executable:
-      cmd: recorder_node --output '$(var bag)'
+      cmd: recorder_node --output '$(var bag)' --compression $(var compression)
       name: recorder_node
       output: screen
       sigterm_timeout: "10"
