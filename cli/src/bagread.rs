@@ -101,3 +101,79 @@ pub fn route_from_bag(path: &Path) -> Result<Route> {
         steps,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rlshap_plot::raster::Raster;
+    use rlshap_plot::{
+        render_breakdown, render_course, render_rl_shap, Format, PanelKind, RenderOptions, Rgb,
+        BASE_LINE,
+    };
+
+    fn committed_bag() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../bags/paper_route")
+    }
+
+    /// The committed paper-route bag renders all three figures meaningfully.
+    #[test]
+    fn committed_bag_renders_all_three_figures() {
+        let route = route_from_bag(&committed_bag()).unwrap();
+        assert!(route.steps.len() > 300 && route.steps.iter().all(|s| s.explanation.is_some()));
+        assert_eq!(route.method, "exact");
+        let opts = RenderOptions::default();
+        let course = render_course(&route, &opts, Format::Png).unwrap();
+        let diagram = render_rl_shap(&route, &opts, Format::Png).unwrap();
+        let at = route.select(rlshap_plot::StateSelector::At(270.0)).unwrap();
+        let breakdown = render_breakdown(&route, at, Format::Png).unwrap();
+        for f in [&course, &breakdown, &diagram] {
+            assert!(
+                f.width >= 800 && f.height >= 400,
+                "{}x{}",
+                f.width,
+                f.height
+            );
+        }
+        let img = Raster::decode_png(&diagram.bytes).unwrap();
+        // Features whose SHAP values are strongly of both signs show red and blue pixels.
+        let mut checked = 0;
+        // (velocity and the current limit: the route's long stretches of strong SHAP values)
+        for i in [0, 2] {
+            let shap: Vec<f64> = route
+                .steps
+                .iter()
+                .filter_map(|s| s.explanation.as_ref().map(|e| e.shap[i]))
+                .collect();
+            let strong = |pred: &dyn Fn(f64) -> bool| {
+                shap.iter().filter(|&&v| pred(v)).count() * 20 >= shap.len()
+            };
+            assert!(
+                strong(&|v| v > 0.3) && strong(&|v| v < -0.3),
+                "feature {i}: SHAP values of both signs expected"
+            );
+            checked += 1;
+            let area = diagram.panel(PanelKind::Feature(i)).unwrap();
+            assert!(img.count(area, Rgb::is_reddish) > 20, "feature {i}: no red");
+            assert!(img.count(area, Rgb::is_bluish) > 20, "feature {i}: no blue");
+        }
+        assert!(
+            checked >= 1,
+            "no feature with strong SHAP values of both signs"
+        );
+        let action = diagram.panel(PanelKind::Action).unwrap();
+        let (_, n) = img.best_row(action, |p| p == BASE_LINE);
+        assert!(
+            n > (action.x1 - action.x0) / 2,
+            "grey base line in the action panel"
+        );
+    }
+
+    #[test]
+    fn bags_without_explanations_or_states_are_errors() {
+        let d = tempfile::tempdir().unwrap();
+        assert!(route_from_bag(d.path()).is_err());
+        let junk = d.path().join("x.mcap");
+        std::fs::write(&junk, b"\x89MCAP0\r\ntruncated").unwrap();
+        assert!(route_from_bag(&junk).is_err());
+    }
+}
