@@ -47,6 +47,9 @@ fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = tempfile::tempdir().unwrap();
 
+    if std::env::var("RLSHAP_BENCH_SKIP_LOCKSTEP").is_ok() {
+        return realtime();
+    }
     // 1. Lockstep demo route.
     let bag = format!("bag:={}", dir.path().join("demo").display());
     let t = Instant::now();
@@ -69,7 +72,11 @@ fn main() {
         t.elapsed().as_secs_f64()
     );
 
-    // 2. Realtime latency and memory.
+    realtime();
+}
+
+/// Realtime latency and memory.
+fn realtime() {
     let domain = 92;
     let mut ros = RosNode::on_domain("bench_listener", domain, true).unwrap();
     let topics = Topics::default();
@@ -110,7 +117,7 @@ fn main() {
                     "--mode",
                     "realtime",
                     "--wait-subscribers",
-                    "3",
+                    "2",
                 ],
                 domain,
             ),
