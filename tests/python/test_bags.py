@@ -104,7 +104,9 @@ def test_foxglove_decoding_path(demo_bag):
     assert d["errors"] == [] and d["profile"] == "ros2"
     assert set(d["counts"]) == set(TOPICS)
     e = d["last"]["/longicontrol/explanation"]
-    assert len(e["shap_values"]) == len(e["feature_names"]) == 8
+    # the shipped actor: the paper's 7 features
+    assert len(e["shap_values"]) == len(e["feature_names"]) == 7
+    assert e["feature_names"][0] == "velocity" and e["feature_names"][-1] == "future_distance_2"
     assert abs(e["base_value"] + sum(e["shap_values"]) - e["model_output"]) < 1e-5
     s = d["samples"]["/longicontrol/vehicle_state"]
     assert s["step"] == 0 and s["header"]["frame_id"] == "route"

@@ -83,9 +83,10 @@ def test_cyclone_receives_live_state_and_explanations():
     assert last.position >= 1000.0 and not last.truncated
     assert len(got_expl) == len(got_states) - 1
     for e in got_expl:
-        assert e.method == "deep" and len(e.feature_names) == 8
-        assert e.feature_names[0] == "velocity" and e.feature_names[-1] == "energy_factor"
-        assert len(e.shap_values) == len(e.feature_values) == len(e.feature_values_normalized) == 8
+        # the shipped actor takes the paper's 7 features
+        assert e.method == "deep" and len(e.feature_names) == 7
+        assert e.feature_names[0] == "velocity" and e.feature_names[-1] == "future_distance_2"
+        assert len(e.shap_values) == len(e.feature_values) == len(e.feature_values_normalized) == 7
         assert abs(e.base_value + sum(e.shap_values) - e.model_output) < 1e-5
         assert abs(e.additivity_residual) < 1e-5 and e.background_size > 0
         s = got_states[e.step]
