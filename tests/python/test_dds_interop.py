@@ -144,3 +144,29 @@ def test_cyclone_publisher_drives_policy_node_and_bad_input_is_survived():
         out, _ = policy.communicate(timeout=20)
     assert "panicked" not in out
     assert "undecodable" in out or "dropping" in out, out[-2000:]
+
+
+def test_sim_node_ignores_commands_for_unknown_steps():
+    domain = 73
+    dp = DomainParticipant(domain)
+    states = DataReader(dp, Topic(dp, "rt/longicontrol/vehicle_state", VehicleState, qos=QOS), qos=QOS)
+    prev = DataReader(dp, Topic(dp, "rt/longicontrol/speed_limit_preview", SpeedLimitPreview, qos=QOS), qos=QOS)
+    w_cmd = DataWriter(dp, Topic(dp, "rt/longicontrol/acceleration_command", AccelerationCommand, qos=QOS), qos=QOS)
+    sim = subprocess.Popen([str(TARGET / "sim_node"), "--preset", "paper", "--resend-ms", "100000"], env=env(domain),
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        first = take_until(states, lambda g: len(g) >= 1, 30)
+        assert [s.step for s in first] == [0]
+        w_cmd.write(AccelerationCommand(episode=0, step=999, action=1.0))
+        w_cmd.write(AccelerationCommand(episode=7, step=0, action=1.0))
+        w_cmd.write(AccelerationCommand(episode=0, step=0, action=float("nan")))
+        assert take_until(states, lambda g: len(g) >= 1, 1.5) == [], "no step on a wrong or invalid command"
+        w_cmd.write(AccelerationCommand(episode=0, step=0, action=1.0))
+        nxt = take_until(states, lambda g: len(g) >= 1, 10)
+        assert [s.step for s in nxt] == [1] and nxt[0].velocity > 0
+        assert sim.poll() is None
+    finally:
+        sim.terminate()
+        out, _ = sim.communicate(timeout=20)
+    assert "panicked" not in out
+    assert "commands ignored 2, invalid 1" in out, out[-1500:]
