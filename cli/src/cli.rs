@@ -31,6 +31,9 @@ pub enum Command {
     Train(crate::commands::train::TrainArgs),
     /// Evaluate an actor model file (the original protocol or a fixed route).
     Eval(crate::commands::eval::EvalArgs),
+    /// Reproduce the paper's Figures 4 and 5 with its own agent: drive the paper route,
+    /// explain every logged state with deep and exact SHAP, print the Figure-4 table.
+    ReproducePaper(crate::commands::reproduce::ReproduceArgs),
 }
 
 #[cfg(test)]

@@ -181,7 +181,7 @@ pub fn run(a: ExplainArgs) -> Result<()> {
 }
 
 /// The output table: raw features, action, base value, SHAP values, residual.
-fn to_csv(names: &[String], states: &StatesTable, ex: &[Explanation]) -> String {
+pub(crate) fn to_csv(names: &[String], states: &StatesTable, ex: &[Explanation]) -> String {
     let mut s = String::new();
     let header: Vec<String> = names
         .iter()

@@ -4,6 +4,7 @@ pub mod explain;
 pub mod launch;
 pub mod msgs;
 pub mod plot;
+pub mod reproduce;
 pub mod rollout;
 pub mod train;
 
@@ -19,5 +20,6 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Plot(a) => plot::run(a),
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::ReproducePaper(a) => reproduce::run(a),
     }
 }

@@ -17,6 +17,8 @@ pub enum XArg {
     Position,
     /// Simulation time since the episode's first state, s.
     Time,
+    /// Step number (the paper's notebook plots against the log index).
+    Step,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -74,6 +76,7 @@ impl PlotArgs {
             x_axis: match self.x {
                 XArg::Position => XAxis::Position,
                 XArg::Time => XAxis::Time,
+                XArg::Step => XAxis::Step,
             },
             state: match (self.at, self.step) {
                 (Some(m), _) => Some(StateSelector::At(m)),

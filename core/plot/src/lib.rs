@@ -132,6 +132,8 @@ pub enum XAxis {
     Position,
     /// Simulation time, s.
     Time,
+    /// Step number ([`RouteStep::step`]); the paper's notebook plots against the log index.
+    Step,
 }
 
 /// Options of the route figures (course and RL-SHAP diagram).

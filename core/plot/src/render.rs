@@ -271,6 +271,7 @@ impl<'a> RouteFigure<'a> {
         match self.opts.x_axis {
             XAxis::Position => "Position [m]",
             XAxis::Time => "Time [s]",
+            XAxis::Step => "Step",
         }
     }
 

@@ -70,6 +70,7 @@ impl RouteStep {
         match axis {
             XAxis::Position => self.position,
             XAxis::Time => self.time,
+            XAxis::Step => f64::from(self.step),
         }
     }
 }
