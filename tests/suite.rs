@@ -262,6 +262,80 @@ fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
     }
 }
 
+/// The paper's own agent live (launch_configs/paper.launch.yaml): the 8-input actor drives
+/// the paper route over DDS and the explainer node's DeepSHAP answer for the paper's state
+/// gives the paper's Figure 4. The suite publishes the state before each action, so the
+/// notebook's log index 270 (the state after step 271) is the suite's step 271.
+#[test]
+fn paper_agent_live_gives_the_papers_figure_4() {
+    let domain = 79;
+    let dir = tempfile::tempdir().unwrap();
+    let mut rec = Recorder::new(domain);
+    let launch_file = root().join("launch_configs/paper.launch.yaml");
+    let bag_arg = format!("bag:={}", dir.path().join("paper").display());
+    let model_arg = format!(
+        "model:={}",
+        root().join("models/paper_ddpg_actor.safetensors").display()
+    );
+    let bg_arg = format!(
+        "background:={}",
+        root().join("models/paper_route_states.csv").display()
+    );
+    let mut launch = spawn(
+        "rlshap",
+        &[
+            "launch",
+            launch_file.to_str().unwrap(),
+            &bag_arg,
+            &model_arg,
+            &bg_arg,
+            "subscribers:=4",
+        ],
+        domain,
+    );
+    let seen = rec.record(Duration::from_secs(120), |s| {
+        s.terminal_step()
+            .is_some_and(|n| s.explanations.len() as u32 >= n)
+    });
+    let status = launch.wait(Duration::from_secs(60));
+    let log = launch.output();
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "launch failed: {status:?}\n{log}"
+    );
+    let n = seen.terminal_step().expect("the route was finished");
+    assert!((800..900).contains(&n), "{n} steps");
+    assert!(seen
+        .commands
+        .values()
+        .flatten()
+        .all(|c| c.action.is_finite() && !c.fallback));
+    let e = &seen.explanations[&271][0];
+    assert_eq!(e.method, "deep");
+    assert_eq!(e.feature_names.len(), 8);
+    assert_eq!(e.feature_names[7], "energy_factor");
+    assert!(
+        (e.base_value - 0.08).abs() <= 0.005,
+        "base {}",
+        e.base_value
+    );
+    for (name, want) in [
+        ("velocity", -0.78),
+        ("prev_acceleration", 0.09),
+        ("current_speed_limit", 1.45),
+    ] {
+        let i = e.feature_names.iter().position(|f| f == name).unwrap();
+        let got = e.shap_values[i];
+        assert!(
+            (got - want).abs() <= 0.005,
+            "{name}: {got} vs the paper's {want}"
+        );
+    }
+    let sum: f64 = e.base_value + e.shap_values.iter().sum::<f64>();
+    assert!((sum - e.model_output).abs() <= 1e-6);
+    assert!((e.model_output - e.policy_action).abs() < 1e-5);
+}
+
 #[test]
 fn policy_restart_mid_episode_resumes_lockstep() {
     let domain = 62;
