@@ -166,23 +166,21 @@ impl Recorder {
     }
 }
 
-#[test]
-fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
-    let domain = 61;
-    let dir = tempfile::tempdir().unwrap();
+/// Runs `launch_configs/<file>` in lockstep on `domain` (bag in `dir`, `args` as `name:=value`)
+/// with a test recorder as the fourth state subscriber; returns what was published once every
+/// non-terminal step is explained, and the launcher's output. The launch must exit cleanly.
+fn launch_and_record(domain: u16, file: &str, dir: &Path, args: &[&str]) -> (Seen, String) {
     let mut rec = Recorder::new(domain);
-    let launch_file = root().join("launch_configs/demo.launch.yaml");
-    let bag_arg = format!("bag:={}", dir.path().join("demo").display());
-    let mut launch = spawn(
-        "rlshap",
-        &[
-            "launch",
-            launch_file.to_str().unwrap(),
-            &bag_arg,
-            "subscribers:=4",
-        ],
-        domain,
-    );
+    let launch_file = root().join("launch_configs").join(file);
+    let bag_arg = format!("bag:={}", dir.join("bag").display());
+    let mut all = vec![
+        "launch",
+        launch_file.to_str().unwrap(),
+        &bag_arg,
+        "subscribers:=4",
+    ];
+    all.extend_from_slice(args);
+    let mut launch = spawn("rlshap", &all, domain);
     let seen = rec.record(Duration::from_secs(120), |s| {
         s.terminal_step()
             .is_some_and(|n| s.explanations.len() as u32 >= n)
@@ -193,6 +191,13 @@ fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
         status.is_some_and(|s| s.success()),
         "launch failed: {status:?}\n{log}"
     );
+    (seen, log)
+}
+
+#[test]
+fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
+    let dir = tempfile::tempdir().unwrap();
+    let (seen, log) = launch_and_record(61, "demo.launch.yaml", dir.path(), &[]);
 
     let n = seen.terminal_step().expect("the route was finished");
     assert!(n > 300, "{n} steps");
@@ -268,11 +273,7 @@ fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
 /// notebook's log index 270 (the state after step 271) is the suite's step 271.
 #[test]
 fn paper_agent_live_gives_the_papers_figure_4() {
-    let domain = 79;
     let dir = tempfile::tempdir().unwrap();
-    let mut rec = Recorder::new(domain);
-    let launch_file = root().join("launch_configs/paper.launch.yaml");
-    let bag_arg = format!("bag:={}", dir.path().join("paper").display());
     let model_arg = format!(
         "model:={}",
         root().join("models/paper_ddpg_actor.safetensors").display()
@@ -281,28 +282,7 @@ fn paper_agent_live_gives_the_papers_figure_4() {
         "background:={}",
         root().join("models/paper_route_states.csv").display()
     );
-    let mut launch = spawn(
-        "rlshap",
-        &[
-            "launch",
-            launch_file.to_str().unwrap(),
-            &bag_arg,
-            &model_arg,
-            &bg_arg,
-            "subscribers:=4",
-        ],
-        domain,
-    );
-    let seen = rec.record(Duration::from_secs(120), |s| {
-        s.terminal_step()
-            .is_some_and(|n| s.explanations.len() as u32 >= n)
-    });
-    let status = launch.wait(Duration::from_secs(60));
-    let log = launch.output();
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "launch failed: {status:?}\n{log}"
-    );
+    let (seen, _) = launch_and_record(79, "paper.launch.yaml", dir.path(), &[&model_arg, &bg_arg]);
     let n = seen.terminal_step().expect("the route was finished");
     assert!((800..900).contains(&n), "{n} steps");
     assert!(seen

@@ -8,21 +8,12 @@ use rlshap_nn::{Activation, ActorModel, Layer, Mlp};
 use rlshap_sim::{Env, EnvConfig, Track, ACTOR_FEATURES};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn rlshap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rlshap"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
+mod common;
+use common::{repo, rlshap, stderr};
 
 fn paper_model() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/paper_ddpg_actor.safetensors")
+    repo("models/paper_ddpg_actor.safetensors")
 }
 
 /// A parsed output CSV: header and numeric rows.

@@ -5,23 +5,10 @@ use rlshap_nn::ActorModel;
 use rlshap_plot::raster::Raster;
 use rlshap_plot::PixelRect;
 use serde_json::Value;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
-fn rlshap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rlshap"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn repo(path: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(path)
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{repo, rlshap, stderr};
 
 fn f(v: &Value, path: &[&str]) -> f64 {
     let mut x = v;

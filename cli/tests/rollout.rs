@@ -3,23 +3,12 @@
 #![allow(clippy::unwrap_used)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn rlshap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rlshap"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+mod common;
+use common::{repo, rlshap, stderr};
 
 fn reference(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../core/sim/tests/data")
-        .join(name)
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
+    repo("core/sim/tests/data").join(name)
 }
 
 /// Runs a rollout that must fail with exit code 2, a one-line error containing `needles`, and no

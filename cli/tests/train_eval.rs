@@ -3,19 +3,9 @@
 #![allow(clippy::unwrap_used)]
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn rlshap(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rlshap"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
+mod common;
+use common::{rlshap_in as rlshap, stderr};
 
 const TINY: &str = "[agent]\nactor_hidden = [16, 16]\ncritic_hidden = [16, 16]\nactor_lr = 1e-4\n\
 [train]\ntotal_steps = 1500\nwarmup_steps = 300\neval_every = 500\neval_episodes = 1\n\
