@@ -3,22 +3,16 @@
 use crate::error::input;
 use crate::io::{read, write_atomic};
 use anyhow::{Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use rlshap_nn::model::ActorModel;
 use rlshap_shap::states::{parse_states_csv, FeatureColumn, StatesTable};
-use rlshap_shap::{build_explainer, BackgroundSet, Explanation, Method, Options};
+use rlshap_shap::{build_actor_explainer, BackgroundSet, Explanation, Method, Options};
 use rlshap_sim::Feature;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Precision {
-    /// The model's own precision.
-    F32,
-    /// Double precision (additivity to ~1e-15).
-    F64,
-}
+pub use rlshap_shap::Precision;
 
 #[derive(Debug, Args)]
 pub struct ExplainArgs {
@@ -145,11 +139,8 @@ pub fn run(a: ExplainArgs) -> Result<()> {
     let per_state = threads > 1 && n >= threads;
     let start = Instant::now();
     let explanations: Vec<Explanation> = rlshap_shap::with_threads(Some(threads), || {
-        let e = match a.precision {
-            Precision::F32 => build_explainer(method, &model.actor, &bg, &opts),
-            Precision::F64 => build_explainer(method, &model.actor.cast::<f64>(), &bg, &opts),
-        }?;
-        e.explain_many(&xs, per_state)
+        build_actor_explainer(method, &model.actor, a.precision, &bg, &opts)?
+            .explain_many(&xs, per_state)
     })
     .map_err(input)?
     .map_err(input)?;

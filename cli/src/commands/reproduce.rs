@@ -7,7 +7,7 @@
 //! Figure-4 table compares both at log index 270 with the paper's numbers (the notebook's axis
 //! labelled "Distance in m" is the log index, so the paper's "270 m" is that state).
 
-use crate::commands::explain::{to_csv, Precision};
+use crate::commands::explain::to_csv;
 use crate::commands::plot::{plot_route, FormatArg, PlotOptions, XArg};
 use crate::error::input;
 use crate::io::write_atomic;
@@ -17,7 +17,8 @@ use rlshap_ddpg::eval::features_by_name;
 use rlshap_nn::ActorModel;
 use rlshap_plot::{Format, Route, RouteStep, StateSelector, StepExplanation, XAxis};
 use rlshap_shap::states::{StatesFormat, StatesTable};
-use rlshap_shap::{build_explainer, BackgroundSet, Explanation, Method, Options};
+use rlshap_shap::Precision;
+use rlshap_shap::{build_actor_explainer, BackgroundSet, Explanation, Method, Options};
 use rlshap_sim::{Env, EnvConfig, Feature, Track};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -264,7 +265,8 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
 
     let t = Instant::now();
     let deep = rlshap_shap::with_threads(Some(threads), || {
-        build_explainer(Method::Deep, &model.actor, &bg, &opts)?.explain_many(&xs, true)
+        build_actor_explainer(Method::Deep, &model.actor, Precision::F32, &bg, &opts)?
+            .explain_many(&xs, true)
     })
     .map_err(input)?
     .map_err(input)?;
@@ -275,12 +277,9 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     );
 
     let t = Instant::now();
-    let exact = rlshap_shap::with_threads(Some(threads), || match a.precision {
-        Precision::F32 => {
-            build_explainer(Method::Exact, &model.actor, &bg, &opts)?.explain_many(&xs, true)
-        }
-        Precision::F64 => build_explainer(Method::Exact, &model.actor.cast::<f64>(), &bg, &opts)?
-            .explain_many(&xs, true),
+    let exact = rlshap_shap::with_threads(Some(threads), || {
+        build_actor_explainer(Method::Exact, &model.actor, a.precision, &bg, &opts)?
+            .explain_many(&xs, true)
     })
     .map_err(input)?
     .map_err(input)?;
@@ -301,7 +300,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             parallel_coalitions: true,
             ..Options::default()
         };
-        build_explainer(Method::Exact, &model.actor.cast::<f64>(), &bg, &o)?.explain(x)
+        build_actor_explainer(Method::Exact, &model.actor, Precision::F64, &bg, &o)?.explain(x)
     })
     .map_err(input)?
     .map_err(input)?;

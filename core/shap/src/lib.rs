@@ -103,11 +103,27 @@ pub fn current_threads() -> usize {
 
 /// The explanation methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Method {
+    /// Exact interventional Shapley values over all coalitions.
     Exact,
+    /// Kernel SHAP (sampled coalitions; exact when all fit the budget).
     Kernel,
+    /// DeepSHAP (DeepLIFT rescale rule averaged over the background), as the paper used.
     Deep,
+    /// Exact Shapley values against one reference state (the background mean).
     Baseline,
+}
+
+/// Arithmetic precision of the network evaluations of an explainer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Precision {
+    /// The actor's own precision.
+    #[default]
+    F32,
+    /// Double precision (the actor's weights widened; additivity to ~1e-15).
+    F64,
 }
 
 impl Method {
@@ -180,4 +196,18 @@ pub fn build_explainer<T: Scalar>(
         }
         Method::Deep => Box::new(DeepExplainer::new(net, bg)?),
     })
+}
+
+/// [`build_explainer`] for an f32 actor, evaluated in `precision`.
+pub fn build_actor_explainer(
+    method: Method,
+    actor: &Mlp<f32>,
+    precision: Precision,
+    bg: &BackgroundSet,
+    opts: &Options,
+) -> Result<Box<dyn Explainer + Send>, ShapError> {
+    match precision {
+        Precision::F32 => build_explainer(method, actor, bg, opts),
+        Precision::F64 => build_explainer(method, &actor.cast::<f64>(), bg, opts),
+    }
 }

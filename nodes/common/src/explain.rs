@@ -2,37 +2,10 @@
 
 use anyhow::{anyhow, bail, Result};
 use rlshap_nn::model::ActorModel;
-use rlshap_shap::{BackgroundSet, DeepExplainer, ExactExplainer, Explainer, KernelExplainer};
+use rlshap_shap::{BackgroundSet, Explainer, Options};
 use std::path::Path;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Method {
-    /// Exact interventional Shapley values over all coalitions.
-    Exact,
-    /// Kernel SHAP (sampled coalitions; exact when all fit the budget).
-    Kernel,
-    /// DeepSHAP (DeepLIFT rescale rule averaged over the background), as the paper used.
-    Deep,
-    /// Exact Shapley values against one reference state (the background mean).
-    Baseline,
-}
-
-impl Method {
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Exact => "exact",
-            Method::Kernel => "kernel",
-            Method::Deep => "deep",
-            Method::Baseline => "baseline",
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Precision {
-    F32,
-    F64,
-}
+pub use rlshap_shap::{Method, Precision};
 
 /// The background in the actor's input space: the states of `csv` (raw values, a states or
 /// rollout CSV) or else the model's stored background, min-max normalized like the actor's
@@ -78,7 +51,9 @@ pub fn feature_columns(names: &[String]) -> Vec<rlshap_shap::states::FeatureColu
         .collect()
 }
 
-/// The explainer of the actor's action for `method`.
+/// The explainer of the actor's action for `method` (Kernel SHAP with `kernel_samples`
+/// coalitions, 0 = the default budget; `parallel` spreads one state's coalitions over the
+/// rayon pool).
 pub fn build(
     method: Method,
     model: &ActorModel,
@@ -87,33 +62,11 @@ pub fn build(
     kernel_samples: usize,
     parallel: bool,
 ) -> Result<Box<dyn Explainer + Send>> {
-    fn boxed<T: rlshap_nn::Scalar>(
-        method: Method,
-        net: &rlshap_nn::Mlp<T>,
-        bg: &BackgroundSet,
-        samples: usize,
-        parallel: bool,
-    ) -> Result<Box<dyn Explainer + Send>, rlshap_shap::ShapError> {
-        Ok(match method {
-            Method::Exact => Box::new(ExactExplainer::new(net, bg)?.with_parallel(parallel)),
-            Method::Baseline => {
-                Box::new(ExactExplainer::baseline(net, &bg.mean())?.with_parallel(parallel))
-            }
-            Method::Kernel => {
-                Box::new(KernelExplainer::new(net, bg, samples)?.with_parallel(parallel))
-            }
-            Method::Deep => Box::new(DeepExplainer::new(net, bg)?),
-        })
-    }
-    let r = match precision {
-        Precision::F32 => boxed(method, &model.actor, bg, kernel_samples, parallel),
-        Precision::F64 => boxed(
-            method,
-            &model.actor.cast::<f64>(),
-            bg,
-            kernel_samples,
-            parallel,
-        ),
+    let opts = Options {
+        samples: (kernel_samples > 0).then_some(kernel_samples),
+        seed: 0,
+        parallel_coalitions: parallel,
     };
-    r.map_err(|e| anyhow!("{} explainer: {e}", method.name()))
+    rlshap_shap::build_actor_explainer(method, &model.actor, precision, bg, &opts)
+        .map_err(|e| anyhow!("{} explainer: {e}", method.name()))
 }
