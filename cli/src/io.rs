@@ -1,7 +1,7 @@
 //! File helpers shared by the subcommands.
 
 use crate::error::input;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::path::Path;
 
 /// Reads a text file; a missing or unreadable file is an input error naming the path.
@@ -12,15 +12,5 @@ pub fn read(path: &Path) -> Result<String> {
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename), so a
 /// failed run never leaves a partial file behind.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+    rlshap_nn::model::write_atomic(path, bytes).map_err(anyhow::Error::msg)
 }
