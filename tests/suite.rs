@@ -366,12 +366,19 @@ fn missing_or_corrupt_actor_file_exits_non_zero_with_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let corrupt = dir.path().join("corrupt.safetensors");
     std::fs::write(&corrupt, b"\x10\x00\x00\x00\x00\x00\x00\x00{not json}").unwrap();
+    // A valid file asking for a feature the simulator does not provide.
+    let mut odd =
+        rlshap_nn::ActorModel::load(&root().join("models/paper_ddpg_actor.safetensors")).unwrap();
+    odd.feature_names[7] = "tyre_pressure".into();
+    let unknown = dir.path().join("unknown_feature.safetensors");
+    odd.save(&unknown).unwrap();
     for (path, needle) in [
         (
             dir.path().join("missing.safetensors"),
             "missing.safetensors",
         ),
         (corrupt.clone(), "corrupt.safetensors"),
+        (unknown.clone(), "tyre_pressure"),
     ] {
         for node in ["policy_node", "explainer_node"] {
             let mut p = spawn(node, &["--model", path.to_str().unwrap()], 63);

@@ -15,10 +15,15 @@ pub fn paper_actor_path() -> std::path::PathBuf {
 }
 
 /// Loads `path`, or the embedded default actor (our trained DDPG actor) when `None`. Errors
-/// name the file.
+/// name the file; every feature the model asks for must be one the simulator publishes.
 pub fn load(path: Option<&Path>) -> Result<ActorModel> {
     match path {
-        Some(p) => ActorModel::load(p).map_err(|e| anyhow!("{e}")),
+        Some(p) => {
+            let m = ActorModel::load(p).map_err(|e| anyhow!("{e}"))?;
+            crate::features::resolve(&m.feature_names)
+                .map_err(|e| anyhow!("{}: {e}", p.display()))?;
+            Ok(m)
+        }
         None => {
             ActorModel::from_bytes(EMBEDDED).map_err(|e| anyhow!("embedded {EMBEDDED_NAME}: {e}"))
         }
