@@ -2,8 +2,18 @@ use crate::metadata::{BagMetadata, FileInfo, TopicMetadata};
 use crate::{io_err, BagError, Result};
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
+
+/// Where an MCAP file's bytes go: a buffered file, or (in unit tests) a writer that fails.
+pub(crate) trait Sink: Write + Seek + Send {}
+impl<T: Write + Seek + Send> Sink for T {}
+
+type SinkBox = Box<dyn Sink>;
+
+fn file_sink(path: &Path) -> std::io::Result<SinkBox> {
+    Ok(Box::new(BufWriter::new(File::create(path)?)))
+}
 
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -74,7 +84,7 @@ pub struct TopicSpec {
 }
 
 struct Current {
-    writer: mcap::Writer<BufWriter<File>>,
+    writer: mcap::Writer<SinkBox>,
     path: PathBuf,
     channels: BTreeMap<String, u16>,
     info: FileInfo,
@@ -92,6 +102,8 @@ pub struct BagWriter {
     files: Vec<FileInfo>,
     cur: Option<Current>,
     seq: BTreeMap<String, u32>,
+    /// Opens a new MCAP file; a function pointer so unit tests can put a failing writer there.
+    open: fn(&Path) -> std::io::Result<SinkBox>,
 }
 
 impl BagWriter {
@@ -125,11 +137,19 @@ impl BagWriter {
             files: Vec::new(),
             cur: None,
             seq: BTreeMap::new(),
+            open: file_sink,
         })
     }
 
     pub fn dir(&self) -> &Path {
         &self.opts.dir
+    }
+
+    /// The MCAP file being written (none before the first message or after [`finish`]).
+    ///
+    /// [`finish`]: BagWriter::finish
+    pub fn current_file(&self) -> Option<&Path> {
+        self.cur.as_ref().map(|c| c.path.as_path())
     }
 
     /// Declares a topic (idempotent for the same spec).
@@ -155,13 +175,13 @@ impl BagWriter {
         let idx = self.files.len() + usize::from(self.cur.is_some());
         let file_name = format!("{}_{idx}.mcap", self.name);
         let path = self.opts.dir.join(&file_name);
-        let f = File::create(&path).map_err(|e| io_err(&path, e))?;
+        let f = (self.open)(&path).map_err(|e| io_err(&path, e))?;
         let mut writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library(format!("rlshap {}", env!("CARGO_PKG_VERSION")))
             .compression(self.opts.compression.mcap())
             .chunk_size(Some(self.opts.chunk_size.max(1024)))
-            .create(BufWriter::new(f))
+            .create(f)
             .map_err(|e| mcap_err(&path, e))?;
         let mut channels = BTreeMap::new();
         for (name, (spec, _)) in &self.topics {
@@ -324,7 +344,7 @@ impl BagWriter {
     }
 }
 
-fn add_channel(w: &mut mcap::Writer<BufWriter<File>>, spec: &TopicSpec) -> mcap::McapResult<u16> {
+fn add_channel(w: &mut mcap::Writer<SinkBox>, spec: &TopicSpec) -> mcap::McapResult<u16> {
     let schema = w.add_schema(&spec.type_name, "ros2msg", spec.schema.as_bytes())?;
     let meta = BTreeMap::from([
         ("offered_qos_profiles".to_string(), spec.qos_yaml.clone()),
@@ -334,8 +354,208 @@ fn add_channel(w: &mut mcap::Writer<BufWriter<File>>, spec: &TopicSpec) -> mcap:
 }
 
 pub(crate) fn mcap_err(path: &Path, e: mcap::McapError) -> BagError {
+    // The crate's I/O variant does not show its cause ("No space left on device" is the one a
+    // user needs to see), so name it.
+    let message = match &e {
+        mcap::McapError::Io(io) => format!("{e}: {io}"),
+        other => other.to_string(),
+    };
     BagError::Mcap {
         path: path.display().to_string(),
-        message: e.to_string(),
+        message,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rlshap_msgs::{cdr, schema_text, type_hash, Explanation, Header, RosMsg, Time};
+    use std::io::{Error, SeekFrom};
+
+    thread_local! {
+        /// Bytes the "disk" of the current test thread holds.
+        static LIMIT: std::cell::Cell<u64> = const { std::cell::Cell::new(u64::MAX) };
+    }
+
+    /// A file on a disk that fills at `LIMIT` bytes: writes below it succeed (also rewrites,
+    /// as when a chunk header is patched), the write that reaches it is short, and every
+    /// write beyond fails with `ENOSPC`, as on a full file system.
+    struct FullDisk {
+        file: File,
+        pos: u64,
+        limit: u64,
+    }
+
+    impl Write for FullDisk {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let room = self.limit.saturating_sub(self.pos);
+            if room == 0 && !buf.is_empty() {
+                return Err(Error::from_raw_os_error(28));
+            }
+            let n = buf.len().min(usize::try_from(room).unwrap_or(usize::MAX));
+            let n = self.file.write(&buf[..n])?;
+            self.pos += n as u64;
+            Ok(n)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            self.file.flush()
+        }
+    }
+
+    impl Seek for FullDisk {
+        fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+            self.pos = self.file.seek(to)?;
+            Ok(self.pos)
+        }
+    }
+
+    fn full_disk(path: &Path) -> std::io::Result<SinkBox> {
+        Ok(Box::new(BufWriter::new(FullDisk {
+            file: File::create(path)?,
+            pos: 0,
+            limit: LIMIT.with(|l| l.get()),
+        })))
+    }
+
+    fn explanation(step: u32) -> Vec<u8> {
+        let n = 7;
+        cdr::encode(&Explanation {
+            header: Header {
+                stamp: Time::from_nanos(u64::from(step) * 100_000_000),
+                frame_id: "longicontrol".into(),
+            },
+            episode: 0,
+            step,
+            method: "exact".into(),
+            model_id: "ddpg_longicontrol".into(),
+            feature_names: (0..n).map(|i| format!("feature_{i}")).collect(),
+            feature_values: (0..n).map(|i| f64::from(step) + i as f64).collect(),
+            feature_values_normalized: vec![0.5; n],
+            shap_values: (0..n).map(|i| i as f64 * 1e-3).collect(),
+            base_value: 0.1,
+            model_output: 0.2,
+            policy_action: 0.2,
+            additivity_residual: 0.0,
+            background_size: 100,
+            compute_time_ms: 1.0,
+        })
+        .unwrap()
+    }
+
+    fn writer(dir: &Path, compression: Compression, chunk_size: u64) -> BagWriter {
+        let mut w = BagWriter::create(BagOptions {
+            compression,
+            chunk_size,
+            ..BagOptions::new(dir)
+        })
+        .unwrap();
+        w.open = full_disk;
+        w.add_topic(TopicSpec {
+            name: "/longicontrol/explanation".into(),
+            type_name: Explanation::TYPE_NAME.into(),
+            schema: schema_text(Explanation::TYPE_NAME).unwrap(),
+            type_hash: type_hash(Explanation::TYPE_NAME).unwrap(),
+            qos_yaml: crate::offered_qos_yaml(10, true, false),
+        })
+        .unwrap();
+        w
+    }
+
+    #[test]
+    fn a_full_disk_mid_run_is_a_clear_error_and_the_complete_chunks_are_recoverable() {
+        const DISK: u64 = 256 * 1024;
+        LIMIT.with(|l| l.set(DISK));
+        for compression in [Compression::None, Compression::Zstd] {
+            let d = tempfile::tempdir().unwrap();
+            let dir = d.path().join("full");
+            let mut w = writer(&dir, compression, 4096);
+            let mut sent = Vec::new();
+            let err = loop {
+                let step = sent.len() as u32;
+                assert!(step < 1_000_000, "the writer never failed");
+                let data = explanation(step);
+                let t = 1_000_000_000 + u64::from(step) * 100_000_000;
+                match w.write("/longicontrol/explanation", t, t, &data) {
+                    Ok(()) => sent.push(data),
+                    Err(e) => break e.to_string(),
+                }
+            };
+            let file = dir.join("full_0.mcap");
+            assert!(
+                err.contains(&file.display().to_string())
+                    && err.contains("No space left on device"),
+                "{compression:?}: {err}"
+            );
+            // Further writes and finishing fail cleanly too.
+            assert!(w
+                .write("/longicontrol/explanation", 1, 1, &sent[0])
+                .is_err());
+            let fin = w.finish().unwrap_err().to_string();
+            assert!(fin.contains("full_0.mcap"), "{fin}");
+            assert!(!dir.join("metadata.yaml").exists());
+
+            // The disk is full; every complete chunk is recoverable.
+            assert_eq!(std::fs::metadata(&file).unwrap().len(), DISK);
+            let out = d.path().join("recovered");
+            let r = crate::recover(&file, &out).unwrap();
+            assert!(r.stopped_at.is_some());
+            let back = crate::Bag::open(&out).unwrap().messages().unwrap();
+            assert_eq!(back.len() as u64, r.recovered);
+            assert!(
+                !back.is_empty() && back.len() < sent.len(),
+                "{compression:?}: {} of {}",
+                back.len(),
+                sent.len()
+            );
+            for (k, m) in back.iter().enumerate() {
+                assert_eq!(m.data, sent[k], "{compression:?}: message {k}");
+            }
+            // Lost are only the messages that had not reached the file: the buffered writer's
+            // 8 KiB (compressed) and the chunk crossing the limit.
+            let len = sent[0].len() as f64;
+            let ratio = (sent.len() as f64 * len / DISK as f64).max(1.0);
+            let bound = ((8192.0 * ratio + 2.0 * 4096.0) / len).ceil() as usize + 2;
+            assert!(
+                sent.len() - back.len() <= bound,
+                "{compression:?}: recovered {} of {} (bound {bound})",
+                back.len(),
+                sent.len()
+            );
+            eprintln!(
+                "{compression:?}: {} written, {} recovered, error: {err}",
+                sent.len(),
+                back.len()
+            );
+        }
+    }
+
+    #[test]
+    fn a_full_disk_while_finishing_is_a_clear_error() {
+        let write = |dir: &Path| {
+            let mut w = writer(dir, Compression::None, 768 * 1024);
+            for step in 0..20 {
+                let t = 1_000_000_000 + u64::from(step) * 100_000_000;
+                w.write("/longicontrol/explanation", t, t, &explanation(step))
+                    .unwrap();
+            }
+            w.finish()
+        };
+        let d = tempfile::tempdir().unwrap();
+        LIMIT.with(|l| l.set(u64::MAX));
+        write(&d.path().join("roomy")).unwrap();
+        let size = std::fs::metadata(d.path().join("roomy/roomy_0.mcap"))
+            .unwrap()
+            .len();
+        // The messages fit, the summary does not.
+        LIMIT.with(|l| l.set(size - 100));
+        let e = write(&d.path().join("late")).unwrap_err().to_string();
+        assert!(
+            e.contains("late_0.mcap") && e.contains("No space left on device"),
+            "{e}"
+        );
+        assert!(!d.path().join("late/metadata.yaml").exists());
+        // The data section is complete: recover keeps all 20 messages.
+        let r = crate::recover(&d.path().join("late/late_0.mcap"), &d.path().join("r")).unwrap();
+        assert_eq!(r.recovered, 20);
     }
 }
