@@ -15,6 +15,16 @@ impl Shutdown {
         Ok(Shutdown(flag))
     }
 
+    /// Catches SIGXFSZ, whose default action kills the process when a write goes past the
+    /// file size limit (`RLIMIT_FSIZE`, e.g. `prlimit --fsize`): caught, the write fails with
+    /// `EFBIG` ("File too large") and the node can report it and keep what it wrote. The flag
+    /// is set once that happened.
+    pub fn catch_file_size_limit() -> std::io::Result<Arc<AtomicBool>> {
+        let flag = Arc::new(AtomicBool::new(false));
+        signal_hook::flag::register(signal_hook::consts::SIGXFSZ, Arc::clone(&flag))?;
+        Ok(flag)
+    }
+
     /// A flag not tied to signals (tests, in-process use).
     pub fn manual() -> Shutdown {
         Shutdown(Arc::new(AtomicBool::new(false)))

@@ -174,6 +174,9 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .filter(|d| *d > 0.0)
             .map(|d| (d * 1e9) as u64),
     };
+    // Past a file size limit, a write must fail (EFBIG) like on a full disk, not kill us.
+    let file_too_large =
+        Shutdown::catch_file_size_limit().context("catching SIGXFSZ (file size limit)")?;
     let mut bag = BagWriter::create(opts).map_err(|e| anyhow!("{e}"))?;
 
     let ros = RosNode::new("recorder_node", args.loopback)?;
@@ -230,7 +233,13 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         }
     }
     let count = bag.message_count();
-    if let Some(f) = &failure {
+    let file = bag
+        .current_file()
+        .map_or_else(|| dir.display().to_string(), |f| f.display().to_string());
+    if let Some(f) = &mut failure {
+        if file_too_large.load(std::sync::atomic::Ordering::Relaxed) {
+            f.push_str(" (the file size limit, RLIMIT_FSIZE, was reached)");
+        }
         ros.log(
             LogLevel::Error,
             &format!("writing failed after {count} messages: {f}"),
@@ -245,8 +254,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             Ok(())
         }
         (Some(f), Ok(_)) => Err(anyhow!("recording to {} stopped: {f}; the bag holds the {count} messages before the failure", dir.display())),
-        (Some(f), Err(e)) => Err(anyhow!("recording to {} stopped: {f}; finishing the bag also failed: {e} (try `rlshap bag recover`)", dir.display())),
-        (None, Err(e)) => Err(anyhow!("finishing {}: {e} (try `rlshap bag recover`)", dir.display())),
+        (Some(f), Err(e)) => Err(anyhow!("recording to {} stopped: {f}; finishing the bag also failed: {e}; the complete chunks are kept: make room, then run `rlshap bag recover {file} --out <new bag dir>`", dir.display())),
+        (None, Err(e)) => Err(anyhow!("finishing {}: {e}; the complete chunks are kept: make room, then run `rlshap bag recover {file} --out <new bag dir>`", dir.display())),
     }
 }
 
