@@ -17,6 +17,7 @@ fn bin(name: &str) -> PathBuf {
         "sim_node" => PathBuf::from(env!("CARGO_BIN_EXE_sim_node")),
         "policy_node" => PathBuf::from(env!("CARGO_BIN_EXE_policy_node")),
         "explainer_node" => PathBuf::from(env!("CARGO_BIN_EXE_explainer_node")),
+        "recorder_node" => PathBuf::from(env!("CARGO_BIN_EXE_recorder_node")),
         other => panic!("unknown binary {other}"),
     }
 }
@@ -32,6 +33,11 @@ struct Proc {
 }
 
 fn spawn(name: &str, args: &[&str], domain: u16) -> Proc {
+    spawn_under(&[], name, args, domain)
+}
+
+/// [`spawn`] with a wrapper command in front (`prlimit --fsize=N --`).
+fn spawn_under(wrapper: &[&str], name: &str, args: &[&str], domain: u16) -> Proc {
     static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let k = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let log = std::env::temp_dir().join(format!(
@@ -39,7 +45,15 @@ fn spawn(name: &str, args: &[&str], domain: u16) -> Proc {
         std::process::id()
     ));
     let file = std::fs::File::create(&log).unwrap();
-    let child = Command::new(bin(name))
+    let mut cmd = match wrapper.split_first() {
+        None => Command::new(bin(name)),
+        Some((w, rest)) => {
+            let mut c = Command::new(w);
+            c.args(rest).arg(bin(name));
+            c
+        }
+    };
+    let child = cmd
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env("RLSHAP_LOOPBACK", "1")
@@ -336,4 +350,355 @@ fn missing_or_corrupt_actor_file_exits_non_zero_with_a_clear_error() {
         .wait(Duration::from_secs(20))
         .expect("exits");
     assert_eq!(st.code(), Some(2));
+}
+
+/// An explanation as the explainer publishes it (7 features), for step `step`.
+fn explanation(step: u32) -> Explanation {
+    let names = [
+        "velocity",
+        "prev_acceleration",
+        "current_speed_limit",
+        "future_speed_limit_1",
+        "future_speed_limit_2",
+        "future_distance_1",
+        "future_distance_2",
+    ];
+    let k = f64::from(step);
+    Explanation {
+        header: rlshap_msgs::Header {
+            stamp: rlshap_msgs::Time::from_nanos(u64::from(step) * 100_000_000),
+            frame_id: String::new(),
+        },
+        episode: 0,
+        step,
+        method: "exact".into(),
+        model_id: "ddpg_longicontrol".into(),
+        feature_names: names.iter().map(|s| s.to_string()).collect(),
+        feature_values: (0..7).map(|i| k * 0.01 + f64::from(i)).collect(),
+        feature_values_normalized: (0..7)
+            .map(|i| (k * 0.001 + f64::from(i) * 0.1) % 1.0)
+            .collect(),
+        shap_values: (0..7).map(|i| (k + f64::from(i)).sin() * 0.1).collect(),
+        base_value: 0.12,
+        model_output: 0.3,
+        policy_action: 0.3,
+        additivity_residual: 1e-9,
+        background_size: 100,
+        compute_time_ms: 4.2,
+    }
+}
+
+/// Where the recorder runs out of room: a small tmpfs (root or CAP_SYS_ADMIN), else a file
+/// size limit (`prlimit --fsize`, which the recorder meets as EFBIG). Unmounts on drop.
+struct SmallDisk {
+    /// The recorder's output directory lives here.
+    dir: PathBuf,
+    /// Mount point of the tmpfs, if one was mounted.
+    mounted: Option<PathBuf>,
+    /// `prlimit` arguments to put in front of the recorder.
+    wrapper: Vec<String>,
+    /// What a write beyond the room fails with.
+    error: &'static str,
+}
+
+impl SmallDisk {
+    fn tmpfs(base: &Path, bytes: u64) -> Option<SmallDisk> {
+        let mnt = base.join("disk");
+        std::fs::create_dir_all(&mnt).unwrap();
+        let out = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
+            .arg(&mnt)
+            .output()
+            .ok()?;
+        if !out.status.success() {
+            eprintln!(
+                "mounting a tmpfs failed ({}): using a file size limit instead",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+            return None;
+        }
+        Some(SmallDisk {
+            dir: mnt.clone(),
+            mounted: Some(mnt),
+            wrapper: Vec::new(),
+            error: "No space left on device",
+        })
+    }
+
+    fn file_size_limit(base: &Path, bytes: u64) -> SmallDisk {
+        SmallDisk {
+            dir: base.to_path_buf(),
+            mounted: None,
+            wrapper: vec!["prlimit".into(), format!("--fsize={bytes}"), "--".into()],
+            error: "File too large",
+        }
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        if let Some(m) = &self.mounted {
+            let ok = Command::new("umount")
+                .arg(m)
+                .status()
+                .is_ok_and(|s| s.success());
+            if !ok {
+                let _ = Command::new("umount").arg("-l").arg(m).status();
+            }
+        }
+    }
+}
+
+/// The recorder fills `disk` with explanations from a test-side publisher: it must stop with a
+/// clear error, not panic, and `rlshap bag recover` must restore every complete chunk.
+fn recorder_runs_out_of_room(disk: &SmallDisk, room: u64, domain: u16) {
+    let work = tempfile::tempdir().unwrap();
+    let bag = disk.dir.join("full");
+    let topics = Topics::default();
+    let wrapper: Vec<&str> = disk.wrapper.iter().map(String::as_str).collect();
+    let chunk = 16 * 1024;
+    let mut rec = spawn_under(
+        &wrapper,
+        "recorder_node",
+        &[
+            "--output",
+            bag.to_str().unwrap(),
+            "--topics",
+            &topics.explanation,
+            "--chunk-size",
+            &chunk.to_string(),
+        ],
+        domain,
+    );
+    let mut ros = RosNode::on_domain("test_publisher", domain, true).unwrap();
+    let publ = ros
+        .publisher::<Explanation>(&topics.explanation, &QosArgs::default().profile())
+        .unwrap();
+    let start = Instant::now();
+    while ros.subscribers(&publ) < 1 {
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "the recorder did not match\n{}",
+            rec.output()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    // About 2,000 messages per second until the recorder gives up (a few times the room).
+    let mut sent = 0u32;
+    let status = loop {
+        if let Ok(Some(st)) = rec.child.try_wait() {
+            break Some(st);
+        }
+        if start.elapsed() > Duration::from_secs(40) {
+            break None;
+        }
+        for _ in 0..20 {
+            publ.publish(explanation(sent)).unwrap();
+            sent += 1;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let log = rec.output();
+    let status =
+        status.unwrap_or_else(|| panic!("the recorder kept running after {sent} messages\n{log}"));
+    assert!(!status.success(), "{status:?}\n{log}");
+    assert!(!log.contains("panicked"), "{log}");
+    assert!(
+        log.contains(disk.error) && log.contains("error") && log.contains("rlshap bag recover"),
+        "{log}"
+    );
+    let payload_len = rlshap_msgs::cdr::encode(&explanation(0)).unwrap().len() as u64;
+
+    // What was written is kept: finalized, or recoverable from the complete chunks.
+    let file = bag.join("full_0.mcap");
+    let len = std::fs::metadata(&file).unwrap().len();
+    assert!(
+        len <= room && len > room / 2,
+        "{len} of {room} bytes\n{log}"
+    );
+    let recovered = work.path().join("recovered");
+    let out = Command::new(bin("rlshap"))
+        .args(["bag", "recover"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&recovered)
+        .output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{text}");
+    let msgs = rlshap_bag::Bag::open(&recovered)
+        .unwrap()
+        .messages()
+        .unwrap();
+    // Complete chunks fill the file but for the one cut at the end (and the schema, indexes).
+    let min = (room - 2 * chunk - 8 * 1024) / (payload_len + 31 + 16);
+    assert!(
+        msgs.len() as u64 >= min,
+        "recovered {} messages, expected at least {min} ({len} bytes)\n{text}",
+        msgs.len()
+    );
+    // Exactly what was sent, in order; reliable delivery on loopback keeps every step.
+    let mut last = None;
+    for m in &msgs {
+        assert_eq!(m.topic, topics.explanation);
+        let e: Explanation = rlshap_msgs::cdr::decode(&m.data).unwrap();
+        assert!(
+            last.is_none_or(|l| e.step > l),
+            "step {} after {last:?}",
+            e.step
+        );
+        assert_eq!(
+            m.data,
+            rlshap_msgs::cdr::encode(&explanation(e.step)).unwrap()
+        );
+        last = Some(e.step);
+    }
+    let check = Command::new(bin("rlshap"))
+        .args(["bag", "check"])
+        .arg(&recovered)
+        .output()
+        .unwrap();
+    assert!(check.status.success(), "{check:?}");
+    eprintln!(
+        "recorder stopped after {sent} sent; {} recovered from {len} bytes; it said:\n{log}",
+        msgs.len()
+    );
+}
+
+#[test]
+fn recorder_on_a_full_disk_stops_with_a_clear_error_and_keeps_the_complete_chunks() {
+    let base = tempfile::tempdir().unwrap();
+    let room = 256 * 1024;
+    // A real full file system where we may mount one (root on CI), else the file size limit.
+    let disk = SmallDisk::tmpfs(base.path(), room)
+        .unwrap_or_else(|| SmallDisk::file_size_limit(base.path(), room));
+    recorder_runs_out_of_room(&disk, room, 81);
+}
+
+#[test]
+fn recorder_beyond_its_file_size_limit_stops_with_a_clear_error_and_keeps_the_complete_chunks() {
+    let base = tempfile::tempdir().unwrap();
+    let room = 256 * 1024;
+    recorder_runs_out_of_room(&SmallDisk::file_size_limit(base.path(), room), room, 82);
+}
+
+/// Step (and stamp) of a recorded suite message, for failure messages.
+fn describe(topic: &str, data: &[u8]) -> String {
+    use rlshap_msgs::cdr::decode;
+    let t = Topics::default();
+    if topic == t.state {
+        decode::<VehicleState>(data).map(|m| format!("step {} {:?}", m.step, m.header.stamp))
+    } else if topic == t.preview {
+        decode::<SpeedLimitPreview>(data).map(|m| format!("step {} {:?}", m.step, m.header.stamp))
+    } else if topic == t.command {
+        decode::<AccelerationCommand>(data).map(|m| format!("step {} {:?}", m.step, m.header.stamp))
+    } else if topic == t.explanation {
+        decode::<Explanation>(data).map(|m| format!("step {} {:?}", m.step, m.header.stamp))
+    } else {
+        decode::<rlshap_msgs::Clock>(data).map(|m| format!("{:?}", m.clock))
+    }
+    .unwrap_or_else(|e| format!("undecodable: {e}"))
+}
+
+/// Payloads per topic, in recorded order.
+fn payloads_by_topic(bag: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
+    let mut by_topic: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+    for m in rlshap_bag::Bag::open(bag).unwrap().messages().unwrap() {
+        by_topic.entry(m.topic).or_default().push(m.data);
+    }
+    by_topic
+}
+
+#[test]
+fn two_lockstep_demo_runs_record_identical_payloads_per_topic() {
+    let dir = tempfile::tempdir().unwrap();
+    let launch_file = root().join("launch_configs/demo.launch.yaml");
+    // Both runs at once, on their own domains: the timing differs, the recording must not.
+    let runs: Vec<(PathBuf, Proc)> = [(83u16, "a"), (84, "b")]
+        .into_iter()
+        .map(|(domain, name)| {
+            let bag = dir.path().join(name);
+            let bag_arg = format!("bag:={}", bag.display());
+            let p = spawn(
+                "rlshap",
+                &["launch", launch_file.to_str().unwrap(), &bag_arg],
+                domain,
+            );
+            (bag, p)
+        })
+        .collect();
+    let mut recorded = Vec::new();
+    let mut logs = Vec::new();
+    for (bag, mut p) in runs {
+        let status = p.wait(Duration::from_secs(240));
+        let log = p.output();
+        assert!(
+            status.is_some_and(|s| s.success()),
+            "launch failed: {status:?}\n{log}"
+        );
+        recorded.push(payloads_by_topic(&bag));
+        logs.push(log);
+    }
+    let t = Topics::default();
+    let (a, b) = (&recorded[0], &recorded[1]);
+    let states = &a[&t.state];
+    let n = states.len();
+    assert!(n > 300, "{n} states");
+    for topic in [&t.state, &t.preview, &t.command, &t.explanation, &t.clock] {
+        let (pa, pb) = (&a[topic.as_str()], &b[topic.as_str()]);
+        // The explanation's compute_time_ms is wall time by design: compare the rest.
+        let mask = |p: &Vec<Vec<u8>>| -> Vec<Vec<u8>> {
+            if topic != &t.explanation {
+                return p.clone();
+            }
+            p.iter()
+                .map(|d| {
+                    let mut e: Explanation = rlshap_msgs::cdr::decode(d).unwrap();
+                    assert_eq!(
+                        &rlshap_msgs::cdr::encode(&e).unwrap(),
+                        d,
+                        "re-encodes as is"
+                    );
+                    e.compute_time_ms = 0.0;
+                    rlshap_msgs::cdr::encode(&e).unwrap()
+                })
+                .collect()
+        };
+        let (ma, mb) = (mask(pa), mask(pb));
+        if ma != mb {
+            let first = ma.iter().zip(&mb).position(|(x, y)| x != y);
+            let tail = |l: &str| {
+                l.lines()
+                    .rev()
+                    .take(40)
+                    .collect::<Vec<_>>()
+                    .into_iter()
+                    .rev()
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            };
+            panic!(
+                "{topic}: {} vs {} messages, first difference at {first:?}: {:?} vs {:?}\nrun a:\n{}\nrun b:\n{}",
+                ma.len(),
+                mb.len(),
+                first.map(|k| describe(topic, &ma[k])),
+                first.map(|k| describe(topic, &mb[k])),
+                tail(&logs[0]),
+                tail(&logs[1])
+            );
+        }
+    }
+    // Every step is there once: states and previews of steps 0..=n-1, commands and
+    // explanations of all but the terminal state, /clock with every state.
+    assert_eq!(a[&t.preview].len(), n);
+    assert_eq!(a[&t.command].len(), n - 1);
+    assert_eq!(a[&t.explanation].len(), n - 1);
+    assert_eq!(a[&t.clock].len(), n);
+    let steps: Vec<u32> = states
+        .iter()
+        .map(|d| rlshap_msgs::cdr::decode::<VehicleState>(d).unwrap().step)
+        .collect();
+    assert_eq!(steps, (0..n as u32).collect::<Vec<_>>());
 }
