@@ -562,7 +562,7 @@ fn recorder_runs_out_of_room(disk: &SmallDisk, room: u64, domain: u16) {
         .unwrap();
     assert!(check.status.success(), "{check:?}");
     eprintln!(
-        "recorder stopped after {sent} sent; {} recovered from {len} bytes; it said:\n{log}",
+        "recorder stopped after {sent} sent; {} recovered from {len} bytes",
         msgs.len()
     );
 }

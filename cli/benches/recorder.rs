@@ -63,6 +63,7 @@ fn run(dir: &Path, msgs: &[Explanation], rate: u64, secs: f64, extra: &[&str]) -
             "--topics",
             &topics.explanation,
         ])
+        .args(extra)
         .env("ROS_DOMAIN_ID", DOMAIN.to_string())
         .env("RLSHAP_LOOPBACK", "1")
         .env("ROS_DISTRO", "jazzy")
