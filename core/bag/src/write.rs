@@ -145,9 +145,7 @@ impl BagWriter {
         &self.opts.dir
     }
 
-    /// The MCAP file being written (none before the first message or after [`finish`]).
-    ///
-    /// [`finish`]: BagWriter::finish
+    /// The MCAP file being written (none before the first message).
     pub fn current_file(&self) -> Option<&Path> {
         self.cur.as_ref().map(|c| c.path.as_path())
     }
