@@ -615,28 +615,29 @@ fn payloads_by_topic(bag: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
 fn two_lockstep_demo_runs_record_identical_payloads_per_topic() {
     let dir = tempfile::tempdir().unwrap();
     let launch_file = root().join("launch_configs/demo.launch.yaml");
-    // Both runs at once, on their own domains: the timing differs, the recording must not.
-    let runs: Vec<(PathBuf, Proc)> = [(83u16, "a"), (84, "b")]
-        .into_iter()
-        .map(|(domain, name)| {
-            let bag = dir.path().join(name);
-            let bag_arg = format!("bag:={}", bag.display());
-            let p = spawn(
-                "rlshap",
-                &["launch", launch_file.to_str().unwrap(), &bag_arg],
-                domain,
-            );
-            (bag, p)
-        })
-        .collect();
+    // One run after the other. (Run at once on two domains, twice in ~45 tries the recorders
+    // also got the other run's acceleration commands and each sim_node counted hundreds of
+    // ignored commands: samples crossed ROS_DOMAIN_IDs. Not explained yet.)
     let mut recorded = Vec::new();
     let mut logs = Vec::new();
-    for (bag, mut p) in runs {
-        let status = p.wait(Duration::from_secs(240));
+    for (domain, name) in [(83u16, "a"), (84, "b")] {
+        let bag = dir.path().join(name);
+        let bag_arg = format!("bag:={}", bag.display());
+        let mut p = spawn(
+            "rlshap",
+            &["launch", launch_file.to_str().unwrap(), &bag_arg],
+            domain,
+        );
+        let status = p.wait(Duration::from_secs(180));
         let log = p.output();
         assert!(
             status.is_some_and(|s| s.success()),
             "launch failed: {status:?}\n{log}"
+        );
+        // Only this run's policy answered (see above).
+        assert!(
+            log.contains("commands ignored 0,"),
+            "sim_node got commands for other steps\n{log}"
         );
         recorded.push(payloads_by_topic(&bag));
         logs.push(log);
