@@ -615,9 +615,9 @@ fn payloads_by_topic(bag: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
 fn two_lockstep_demo_runs_record_identical_payloads_per_topic() {
     let dir = tempfile::tempdir().unwrap();
     let launch_file = root().join("launch_configs/demo.launch.yaml");
-    // One run after the other. (Run at once on two domains, twice in ~45 tries the recorders
-    // also got the other run's acceleration commands and each sim_node counted hundreds of
-    // ignored commands: samples crossed ROS_DOMAIN_IDs. Not explained yet.)
+    // One run after the other. (Run at once on two domains, 3 of 34 tries failed; in the one
+    // whose output was kept, both recorders also got the other run's acceleration commands
+    // and each sim_node ignored hundreds: samples crossed ROS_DOMAIN_IDs. Not explained yet.)
     let mut recorded = Vec::new();
     let mut logs = Vec::new();
     for (domain, name) in [(83u16, "a"), (84, "b")] {
