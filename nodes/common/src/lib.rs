@@ -2,6 +2,7 @@
 //! options, topic names, typed publishers/subscriptions, a poll loop, diagnostics, message
 //! joining by step, logging and shutdown.
 
+pub mod args;
 pub mod diag;
 pub mod explain;
 pub mod features;
@@ -14,6 +15,7 @@ pub mod ros;
 pub mod shutdown;
 pub mod topics;
 
+pub use args::NodeArgs;
 pub use join::{Joiner, StepKey};
 pub use qos::QosArgs;
 pub use ros::{RosNode, Sub, WaitSet};

@@ -16,7 +16,7 @@ use rlshap_node::diag::Diag;
 use rlshap_node::explain::{background, build, Method, Precision};
 use rlshap_node::qos::diagnostics_profile;
 use rlshap_node::shutdown::Shutdown;
-use rlshap_node::{QosArgs, RosNode, Topics, WaitSet};
+use rlshap_node::{NodeArgs, RosNode, WaitSet};
 use ros2_client::ros2::LogLevel;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, TrySendError};
@@ -51,18 +51,12 @@ pub struct Args {
     /// On shutdown: keep explaining queued steps for at most this long (seconds).
     #[arg(long, default_value_t = 60.0)]
     pub drain_timeout_s: f64,
-    /// Namespace of the suite's topics.
-    #[arg(long, default_value = Topics::DEFAULT_NAMESPACE)]
-    pub namespace: String,
-    /// Keep DDS traffic on 127.0.0.1.
-    #[arg(long)]
-    pub loopback: bool,
     #[command(flatten)]
-    pub qos: QosArgs,
+    pub node: NodeArgs,
 }
 
 pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
-    let topics = Topics::new(&args.namespace).map_err(anyhow::Error::msg)?;
+    let topics = args.node.topics()?;
     let model = rlshap_node::model::load(
         args.model
             .as_deref()
@@ -87,8 +81,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let mut joined = Joined::new(&model, 256)?;
     let model_id = model.model_id();
 
-    let mut ros = RosNode::new("explainer_node", args.loopback)?;
-    let qos = args.qos.profile();
+    let mut ros = RosNode::new("explainer_node", args.node.loopback)?;
+    let qos = args.node.qos.profile();
     let mut states = ros.subscription::<VehicleState>(&topics.state, &qos)?;
     let mut previews = ros.subscription::<SpeedLimitPreview>(&topics.preview, &qos)?;
     let mut commands = ros.subscription::<AccelerationCommand>(&topics.command, &qos)?;

@@ -13,7 +13,7 @@ use rlshap_msgs::{
 use rlshap_node::diag::Diag;
 use rlshap_node::qos::diagnostics_profile;
 use rlshap_node::shutdown::Shutdown;
-use rlshap_node::{QosArgs, RosNode, Topics, WaitSet};
+use rlshap_node::{NodeArgs, RosNode, WaitSet};
 use ros2_client::ros2::LogLevel;
 use std::time::{Duration, Instant};
 
@@ -27,18 +27,12 @@ pub struct Args {
     /// Action sent when the input is invalid (0 coasts, −1 brakes fully).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub fallback_action: f64,
-    /// Namespace of the suite's topics.
-    #[arg(long, default_value = Topics::DEFAULT_NAMESPACE)]
-    pub namespace: String,
-    /// Keep DDS traffic on 127.0.0.1.
-    #[arg(long)]
-    pub loopback: bool,
     #[command(flatten)]
-    pub qos: QosArgs,
+    pub node: NodeArgs,
 }
 
 pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
-    let topics = Topics::new(&args.namespace).map_err(anyhow::Error::msg)?;
+    let topics = args.node.topics()?;
     let model = rlshap_node::model::load(
         args.model
             .as_deref()
@@ -47,8 +41,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     )?;
     let mut core = PolicyCore::new(model, args.fallback_action)?;
 
-    let mut ros = RosNode::new("policy_node", args.loopback)?;
-    let qos = args.qos.profile();
+    let mut ros = RosNode::new("policy_node", args.node.loopback)?;
+    let qos = args.node.qos.profile();
     let mut states = ros.subscription::<VehicleState>(&topics.state, &qos)?;
     let mut previews = ros.subscription::<SpeedLimitPreview>(&topics.preview, &qos)?;
     let commands = ros.publisher::<AccelerationCommand>(&topics.command, &qos)?;

@@ -14,7 +14,7 @@ use rlshap_msgs::{
 use rlshap_node::qos::{clock_profile, diagnostics_profile, QosDurability, QosReliability};
 use rlshap_node::raw::RawSub;
 use rlshap_node::shutdown::Shutdown;
-use rlshap_node::{QosArgs, RosNode, Topics};
+use rlshap_node::{NodeArgs, QosArgs, RosNode, Topics};
 use ros2_client::dds::rustdds::mio1;
 use ros2_client::ros2::LogLevel;
 use std::path::PathBuf;
@@ -53,14 +53,8 @@ pub struct Args {
     /// On shutdown, keep recording until the topics are quiet this long (ms), at most 3 s.
     #[arg(long, default_value_t = 300)]
     pub quiet_ms: u64,
-    /// Namespace of the suite's topics.
-    #[arg(long, default_value = Topics::DEFAULT_NAMESPACE)]
-    pub namespace: String,
-    /// Keep DDS traffic on 127.0.0.1.
-    #[arg(long)]
-    pub loopback: bool,
     #[command(flatten)]
-    pub qos: QosArgs,
+    pub node: NodeArgs,
 }
 
 fn spec<T: RosMsg>(
@@ -134,8 +128,8 @@ fn utc_stamp(secs: u64) -> String {
 }
 
 pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
-    let topics = Topics::new(&args.namespace).map_err(anyhow::Error::msg)?;
-    let known = known_topics(&topics, &args.qos)?;
+    let topics = args.node.topics()?;
+    let known = known_topics(&topics, &args.node.qos)?;
     let selected: Vec<(TopicSpec, ros2_client::QosProfile)> = if args.topics.is_empty() {
         known
     } else {
@@ -179,7 +173,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         Shutdown::catch_file_size_limit().context("catching SIGXFSZ (file size limit)")?;
     let mut bag = BagWriter::create(opts).map_err(|e| anyhow!("{e}"))?;
 
-    let ros = RosNode::new("recorder_node", args.loopback)?;
+    let ros = RosNode::new("recorder_node", args.node.loopback)?;
     let dp = ros.participant();
     let poll = mio1::Poll::new().context("creating a poll")?;
     let mut subs = Vec::new();

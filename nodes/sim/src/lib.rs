@@ -18,7 +18,7 @@ use rlshap_msgs::{
 use rlshap_node::diag::Diag;
 use rlshap_node::qos::{clock_profile, diagnostics_profile};
 use rlshap_node::shutdown::Shutdown;
-use rlshap_node::{QosArgs, RosNode, Sub, Topics, WaitSet};
+use rlshap_node::{NodeArgs, RosNode, Sub, WaitSet};
 use rlshap_sim::{EnvConfig, TrackSource};
 use ros2_client::ros2::LogLevel;
 use ros2_client::Publisher;
@@ -82,14 +82,8 @@ pub struct Args {
     /// After the last episode: keep the node up this long so reliable samples are delivered.
     #[arg(long, default_value_t = 500)]
     pub linger_ms: u64,
-    /// Namespace of the suite's topics.
-    #[arg(long, default_value = Topics::DEFAULT_NAMESPACE)]
-    pub namespace: String,
-    /// Keep DDS traffic on 127.0.0.1.
-    #[arg(long)]
-    pub loopback: bool,
     #[command(flatten)]
-    pub qos: QosArgs,
+    pub node: NodeArgs,
 }
 
 impl Args {
@@ -146,7 +140,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     if !(args.rate_hz > 0.0 && args.rate_hz.is_finite()) {
         bail!("--rate-hz must be a positive number");
     }
-    let topics = Topics::new(&args.namespace).map_err(anyhow::Error::msg)?;
+    let topics = args.node.topics()?;
     let source = args.track_source();
     let cfg = EnvConfig {
         max_episode_steps: args.max_steps,
@@ -155,8 +149,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let env = source.env(cfg).map_err(anyhow::Error::msg)?;
     let mut core = SimCore::new(env, args.episodes);
 
-    let mut ros = RosNode::new("sim_node", args.loopback)?;
-    let qos = args.qos.profile();
+    let mut ros = RosNode::new("sim_node", args.node.loopback)?;
+    let qos = args.node.qos.profile();
     let state = ros.publisher::<VehicleState>(&topics.state, &qos)?;
     let preview = ros.publisher::<SpeedLimitPreview>(&topics.preview, &qos)?;
     let clock = ros.publisher::<Clock>(&topics.clock, &clock_profile())?;
