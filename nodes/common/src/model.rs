@@ -29,3 +29,9 @@ pub fn load(path: Option<&Path>) -> Result<ActorModel> {
         }
     }
 }
+
+/// [`load`] for a `--model` flag: absent or empty (a launch file's default) means the embedded
+/// actor.
+pub fn load_arg(arg: Option<&str>) -> Result<ActorModel> {
+    load(arg.filter(|p| !p.is_empty()).map(Path::new))
+}

@@ -33,12 +33,7 @@ pub struct Args {
 
 pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let topics = args.node.topics()?;
-    let model = rlshap_node::model::load(
-        args.model
-            .as_deref()
-            .filter(|p| !p.is_empty())
-            .map(std::path::Path::new),
-    )?;
+    let model = rlshap_node::model::load_arg(args.model.as_deref())?;
     let mut core = PolicyCore::new(model, args.fallback_action)?;
 
     let mut ros = RosNode::new("policy_node", args.node.loopback)?;
