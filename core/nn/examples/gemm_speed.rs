@@ -1,36 +1,76 @@
-//! GEMM speed at the DDPG sizes: `cargo run --release -p rlshap-nn --example gemm_speed`.
-use rlshap_nn::Scalar;
+//! GFLOP/s of the f32 GEMM at the training shapes (batch 64, 256-wide layers), this crate's
+//! `sgemm` against plain `matrixmultiply`, min over repetitions (one thread).
+//!
+//! `cargo run --release -p rlshap-nn --example gemm_speed`
+
 use std::time::Instant;
-fn main() {
-    let (b, h) = (64usize, 256usize);
-    let x = vec![0.5f32; b * h];
-    let w = vec![0.01f32; h * h];
-    let mut c = vec![0.0f32; b * h];
-    let mut cw = vec![0.0f32; h * h];
-    for (name, ta, tb, m, n, k) in [
-        ("fwd X·W", false, false, b, h, h),
-        ("dX = dZ·Wt", false, true, b, h, h),
-        ("dW = Xt·dZ", true, false, h, h, b),
-    ] {
-        let iters = 2000;
+
+#[allow(unsafe_code)]
+#[allow(clippy::too_many_arguments)]
+fn mm(m: usize, n: usize, k: usize, a: &[f32], ta: bool, b: &[f32], tb: bool, c: &mut [f32]) {
+    let (rsa, csa) = if ta { (1, m as isize) } else { (k as isize, 1) };
+    let (rsb, csb) = if tb { (1, k as isize) } else { (n as isize, 1) };
+    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+    // SAFETY: strides of contiguous row-major matrices whose lengths are checked above.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            rsa,
+            csa,
+            b.as_ptr(),
+            rsb,
+            csb,
+            0.0,
+            c.as_mut_ptr(),
+            n as isize,
+            1,
+        )
+    }
+}
+
+fn time(reps: usize, mut f: impl FnMut()) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..reps {
         let t = Instant::now();
-        for _ in 0..iters {
-            let out: &mut [f32] = if m == h { &mut cw } else { &mut c };
-            let a: &[f32] = if ta {
-                &x
-            } else if m == h {
-                &w
-            } else {
-                &x
-            };
-            let bb: &[f32] = if ta { &x } else { &w };
-            f32::gemm(m, n, k, 1.0, a, ta, bb, tb, 0.0, out);
+        for _ in 0..20 {
+            f();
         }
-        let s = t.elapsed().as_secs_f64() / iters as f64;
+        best = best.min(t.elapsed().as_secs_f64() / 20.0);
+    }
+    best
+}
+
+fn main() {
+    let shapes = [
+        ("fwd   64x256x256", 64, 256, 256, false, false),
+        ("fwd  128x256x256", 128, 256, 256, false, false),
+        ("dW   256x256x64 ", 256, 256, 64, true, false),
+        ("dX   128x256x256", 128, 256, 256, false, true),
+        ("fwd1  64x256x8  ", 64, 256, 8, false, false),
+    ];
+    for (name, m, n, k, ta, tb) in shapes {
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let mut c = vec![0.0f32; m * n];
+        let flop = 2.0 * (m * n * k) as f64;
+        let t_new = time(200, || {
+            rlshap_nn::gemm::sgemm(m, n, k, 1.0, &a, ta, &b, tb, 0.0, &mut c);
+            std::hint::black_box(&mut c);
+        });
+        let t_old = time(200, || {
+            mm(m, n, k, &a, ta, &b, tb, &mut c);
+            std::hint::black_box(&mut c);
+        });
         println!(
-            "{name}: {:.1} us, {:.1} GFLOP/s",
-            s * 1e6,
-            2.0 * (m * n * k) as f64 / s / 1e9
+            "{name}: sgemm {:6.1} GFLOP/s ({:5.1} us), matrixmultiply {:6.1} GFLOP/s ({:5.1} us)",
+            flop / t_new * 1e-9,
+            t_new * 1e6,
+            flop / t_old * 1e-9,
+            t_old * 1e6
         );
     }
 }

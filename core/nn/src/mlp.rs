@@ -56,33 +56,19 @@ impl<T: Scalar> Layer<T> {
     /// `out[rows, n_out] = act(x[rows, n_in] · weightᵀ + bias)`.
     pub fn forward_into(&self, x: &[T], rows: usize, out: &mut [T]) {
         let n_out = self.n_out();
-        for r in out.chunks_exact_mut(n_out).take(rows) {
-            r.copy_from_slice(self.bias.as_slice());
-        }
-        T::gemm(
+        T::gemm_bias(
             rows,
             n_out,
             self.n_in(),
-            T::one(),
             x,
-            false,
             self.weight.as_slice(),
-            false,
-            T::one(),
+            self.bias.as_slice(),
+            self.activation == Activation::Relu,
             out,
         );
-        let out = &mut out[..rows * n_out];
-        match self.activation {
-            Activation::Identity => {}
-            Activation::Relu => {
-                for v in out.iter_mut() {
-                    *v = if *v > T::zero() { *v } else { T::zero() };
-                }
-            }
-            Activation::Tanh => {
-                for v in out.iter_mut() {
-                    *v = v.tanh();
-                }
+        if self.activation == Activation::Tanh {
+            for v in out[..rows * n_out].iter_mut() {
+                *v = v.tanh();
             }
         }
     }

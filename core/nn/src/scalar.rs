@@ -1,4 +1,4 @@
-use crate::gemm::{dgemm, sgemm};
+use crate::gemm::{dgemm, dgemm_bias, sgemm, sgemm_bias};
 
 /// The floating-point types networks are computed in: f32 (training, control) and f64
 /// (gradient checks, exact SHAP to 1e-10).
@@ -15,6 +15,19 @@ pub trait Scalar: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
         b: &[Self],
         tb: bool,
         beta: Self,
+        c: &mut [Self],
+    );
+    /// `C[m×n] = act(A[m×k] · B[k×n] + bias)`, A and B row-major, `act` ReLU if `relu`
+    /// (see [`crate::gemm::sgemm_bias`]).
+    #[allow(clippy::too_many_arguments)]
+    fn gemm_bias(
+        m: usize,
+        n: usize,
+        k: usize,
+        a: &[Self],
+        b: &[Self],
+        bias: &[Self],
+        relu: bool,
         c: &mut [Self],
     );
     fn from_f64_lossy(x: f64) -> Self;
@@ -36,6 +49,19 @@ impl Scalar for f32 {
         c: &mut [f32],
     ) {
         sgemm(m, n, k, alpha, a, ta, b, tb, beta, c)
+    }
+    #[inline]
+    fn gemm_bias(
+        m: usize,
+        n: usize,
+        k: usize,
+        a: &[f32],
+        b: &[f32],
+        bias: &[f32],
+        relu: bool,
+        c: &mut [f32],
+    ) {
+        sgemm_bias(m, n, k, a, b, bias, relu, c)
     }
     #[inline]
     fn from_f64_lossy(x: f64) -> f32 {
@@ -62,6 +88,19 @@ impl Scalar for f64 {
         c: &mut [f64],
     ) {
         dgemm(m, n, k, alpha, a, ta, b, tb, beta, c)
+    }
+    #[inline]
+    fn gemm_bias(
+        m: usize,
+        n: usize,
+        k: usize,
+        a: &[f64],
+        b: &[f64],
+        bias: &[f64],
+        relu: bool,
+        c: &mut [f64],
+    ) {
+        dgemm_bias(m, n, k, a, b, bias, relu, c)
     }
     #[inline]
     fn from_f64_lossy(x: f64) -> f64 {
