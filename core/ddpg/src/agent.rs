@@ -189,12 +189,11 @@ impl Agent {
             &mut sc.ws_critic,
             &sc.d[..2 * rows],
             Some((&mut sc.g_critic, rows)),
-            true,
+            false,
         );
-        let gin = sc.ws_critic.input_grad();
-        for r in 0..rows {
-            sc.y[r] = gin[(rows + r) * w + d];
-        }
+        // ∂Q/∂a of the second half: only the action column of the input gradient.
+        self.critic
+            .input_grad_col(&sc.ws_critic, d, rows, &mut sc.y[..rows]);
         self.actor.backward(
             &mut sc.ws_actor,
             &sc.y[..rows],

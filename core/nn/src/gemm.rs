@@ -191,8 +191,27 @@ fn sgemm_fast(
     beta: f32,
     c: &mut [f32],
 ) -> bool {
-    if n < 16 || !std::is_x86_feature_detected!("avx512f") {
+    let vector = n == 1 && (csa == 1 || rsa == 1);
+    if (n < 16 && !vector) || !std::is_x86_feature_detected!("avx512f") {
         return false;
+    }
+    if vector {
+        // SAFETY: AVX-512F is available (checked above); A is a contiguous `[m, k]` or
+        // `[k, m]` matrix of `m·k` elements, B a vector of `k` (`rsb = 1` when `n = 1`) and C
+        // one of `m` (caller's asserts), so every index the kernel forms is in bounds.
+        unsafe {
+            avx512::gemv(
+                m,
+                k,
+                alpha,
+                a.as_ptr(),
+                csa == 1,
+                b.as_ptr(),
+                beta,
+                c.as_mut_ptr(),
+            );
+        }
+        return true;
     }
     // SAFETY: AVX-512F is available (checked above). The strides are those of contiguous
     // row-major `[m, k]` / `[k, m]` (A) and `[k, n]` / `[n, k]` (B) matrices whose slices the
@@ -272,6 +291,55 @@ fn sgemm_bias_fast(
         );
     }
     true
+}
+
+/// Adam (and the fused soft target update) on the longest prefix of whole 16-lane vectors of
+/// one f32 tensor, with the scalar loop's operations in the same order (no FMA contraction), so
+/// the result is bit-identical to it. Returns the number of elements done: 0 without AVX-512.
+///
+/// Panics if the slices differ in length.
+pub(crate) fn adam_f32_prefix(
+    c: &crate::scalar::AdamCoefs<f32>,
+    p: &mut [f32],
+    g: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    target: Option<(&mut [f32], f32, f32)>,
+) -> usize {
+    let n = p.len();
+    assert!(
+        g.len() == n && m.len() == n && v.len() == n,
+        "adam: tensor shapes"
+    );
+    let done = n / 16 * 16;
+    #[cfg(all(rlshap_avx512, target_arch = "x86_64"))]
+    if done > 0 && std::is_x86_feature_detected!("avx512f") {
+        let (tp, tau, keep) = match target {
+            Some((t, tau, keep)) => {
+                assert_eq!(t.len(), n, "adam: target shape");
+                (t.as_mut_ptr(), tau, keep)
+            }
+            None => (core::ptr::null_mut(), 0.0, 0.0),
+        };
+        // SAFETY: AVX-512F is available (checked above); all five slices hold `n ≥ done`
+        // elements (asserted above) and the `&mut` ones cannot alias each other or `g`.
+        unsafe {
+            avx512::adam(
+                c,
+                done,
+                p.as_mut_ptr(),
+                g.as_ptr(),
+                m.as_mut_ptr(),
+                v.as_mut_ptr(),
+                tp,
+                tau,
+                keep,
+            );
+        }
+        return done;
+    }
+    let _ = (c, target, done);
+    0
 }
 
 #[cfg(not(all(rlshap_avx512, target_arch = "x86_64")))]
@@ -422,6 +490,159 @@ mod avx512 {
                 }
             }
             j0 += NR;
+        }
+    }
+
+    /// Adam on elements `[0, n)` (`n` a multiple of 16), and the soft update of `tp` (unless
+    /// null): the scalar loop of `train.rs` sixteen lanes at a time, same operations, same
+    /// order.
+    ///
+    /// # Safety
+    /// AVX-512F must be available; `p`, `g`, `m`, `v` and (unless null) `tp` must hold `n`
+    /// elements each and not overlap.
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn adam(
+        c: &crate::scalar::AdamCoefs<f32>,
+        n: usize,
+        p: *mut f32,
+        g: *const f32,
+        m: *mut f32,
+        v: *mut f32,
+        tp: *mut f32,
+        tau: f32,
+        keep: f32,
+    ) {
+        let b1 = _mm512_set1_ps(c.b1);
+        let b2 = _mm512_set1_ps(c.b2);
+        let one_b1 = _mm512_set1_ps(c.one_b1);
+        let one_b2 = _mm512_set1_ps(c.one_b2);
+        let step = _mm512_set1_ps(c.step);
+        let inv = _mm512_set1_ps(c.inv_sqrt_bc2);
+        let eps = _mm512_set1_ps(c.eps);
+        let tiny = _mm512_set1_ps(c.tiny);
+        let tau = _mm512_set1_ps(tau);
+        let keep = _mm512_set1_ps(keep);
+        let zero = _mm512_setzero_ps();
+        let abs_mask = _mm512_set1_epi32(0x7fff_ffff);
+        let mut i = 0;
+        while i < n {
+            let gr = _mm512_loadu_ps(g.add(i));
+            let mi = _mm512_add_ps(
+                _mm512_mul_ps(b1, _mm512_loadu_ps(m.add(i))),
+                _mm512_mul_ps(one_b1, gr),
+            );
+            let vi = _mm512_add_ps(
+                _mm512_mul_ps(b2, _mm512_loadu_ps(v.add(i))),
+                _mm512_mul_ps(_mm512_mul_ps(one_b2, gr), gr),
+            );
+            // Flush: |mi| < tiny → 0, vi < tiny → 0 (NaN compares false and is kept).
+            let mabs = _mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(mi), abs_mask));
+            let mi = _mm512_mask_blend_ps(_mm512_cmp_ps_mask::<_CMP_LT_OQ>(mabs, tiny), mi, zero);
+            let vi = _mm512_mask_blend_ps(_mm512_cmp_ps_mask::<_CMP_LT_OQ>(vi, tiny), vi, zero);
+            _mm512_storeu_ps(m.add(i), mi);
+            _mm512_storeu_ps(v.add(i), vi);
+            let den = _mm512_add_ps(_mm512_mul_ps(_mm512_sqrt_ps(vi), inv), eps);
+            let pi = _mm512_sub_ps(
+                _mm512_loadu_ps(p.add(i)),
+                _mm512_div_ps(_mm512_mul_ps(step, mi), den),
+            );
+            _mm512_storeu_ps(p.add(i), pi);
+            if !tp.is_null() {
+                let t = _mm512_add_ps(
+                    _mm512_mul_ps(keep, _mm512_loadu_ps(tp.add(i))),
+                    _mm512_mul_ps(tau, pi),
+                );
+                _mm512_storeu_ps(tp.add(i), t);
+            }
+            i += 16;
+        }
+    }
+
+    /// `c[m] = alpha·A·b + beta·c` for a vector `b[k]`: with `rows_contiguous`, A is row-major
+    /// `[m, k]` (dot products); otherwise A is stored `[k, m]` (`c` accumulates rows of the
+    /// stored matrix). With `beta = 0`, `c` is not read.
+    ///
+    /// # Safety
+    /// AVX-512F must be available; `a` must hold `m·k`, `b` `k` and `c` `m` elements, and `c`
+    /// must not overlap the others.
+    #[allow(clippy::too_many_arguments)]
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn gemv(
+        m: usize,
+        k: usize,
+        alpha: f32,
+        a: *const f32,
+        rows_contiguous: bool,
+        b: *const f32,
+        beta: f32,
+        c: *mut f32,
+    ) {
+        let finish = |i: usize, ab: f32| {
+            let cv = c.add(i);
+            let v = alpha * ab;
+            *cv = if beta == 0.0 { v } else { v + beta * *cv };
+        };
+        if rows_contiguous {
+            // Four rows at a time, 16 lanes, then a horizontal sum (fixed order).
+            let full = k / 16 * 16;
+            let tail = ((1u32 << (k - full)) - 1) as __mmask16;
+            let mut i = 0;
+            while i < m {
+                let rows = 4.min(m - i);
+                let mut acc = [_mm512_setzero_ps(); 4];
+                let mut l = 0;
+                while l < full {
+                    let bv = _mm512_loadu_ps(b.add(l));
+                    for (r, acc) in acc.iter_mut().enumerate().take(rows) {
+                        let av = _mm512_loadu_ps(a.add((i + r) * k + l));
+                        *acc = _mm512_fmadd_ps(av, bv, *acc);
+                    }
+                    l += 16;
+                }
+                if tail != 0 {
+                    let bv = _mm512_maskz_loadu_ps(tail, b.wrapping_add(full));
+                    for (r, acc) in acc.iter_mut().enumerate().take(rows) {
+                        let av = _mm512_maskz_loadu_ps(tail, a.wrapping_add((i + r) * k + full));
+                        *acc = _mm512_fmadd_ps(av, bv, *acc);
+                    }
+                }
+                for (r, acc) in acc.iter().enumerate().take(rows) {
+                    finish(i + r, _mm512_reduce_add_ps(*acc));
+                }
+                i += 4;
+            }
+        } else {
+            // Columns of C in blocks of 64, accumulated over the stored rows.
+            let mut i0 = 0;
+            while i0 < m {
+                let w = 64.min(m - i0);
+                let mut masks = [0 as __mmask16; 4];
+                for (v, mask) in masks.iter_mut().enumerate() {
+                    let lanes = w.saturating_sub(16 * v).min(16);
+                    *mask = ((1u32 << lanes) - 1) as __mmask16;
+                }
+                let mut acc = [_mm512_setzero_ps(); 4];
+                for l in 0..k {
+                    let bv = _mm512_set1_ps(*b.add(l));
+                    let row = a.add(l * m + i0);
+                    for v in 0..4 {
+                        let av = _mm512_maskz_loadu_ps(masks[v], row.wrapping_add(16 * v));
+                        acc[v] = _mm512_fmadd_ps(av, bv, acc[v]);
+                    }
+                }
+                let alpha_v = _mm512_set1_ps(alpha);
+                let beta_v = _mm512_set1_ps(beta);
+                for v in 0..4 {
+                    let cv = c.wrapping_add(i0 + 16 * v);
+                    let mut r = _mm512_mul_ps(alpha_v, acc[v]);
+                    if beta != 0.0 {
+                        r = _mm512_fmadd_ps(beta_v, _mm512_maskz_loadu_ps(masks[v], cv), r);
+                    }
+                    _mm512_mask_storeu_ps(cv, masks[v], r);
+                }
+                i0 += 64;
+            }
         }
     }
 
@@ -608,6 +829,10 @@ mod tests {
             (17, 47, 300),
             (128, 64, 520),
             (3, 100, 0),
+            (64, 1, 256),
+            (130, 1, 37),
+            (7, 1, 5),
+            (256, 1, 64),
         ];
         for (m, n, k) in shapes {
             let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.37).sin()).collect();

@@ -30,8 +30,38 @@ pub trait Scalar: nalgebra::RealField + Copy + Default + Send + Sync + 'static {
         relu: bool,
         c: &mut [Self],
     );
+    /// Adam on a prefix of one tensor with a vector kernel, if there is one for this type and
+    /// CPU; returns how many elements it did (the caller does the rest, with the same
+    /// arithmetic). See `train.rs`.
+    #[doc(hidden)]
+    #[inline]
+    fn adam_prefix(
+        _c: &AdamCoefs<Self>,
+        _p: &mut [Self],
+        _g: &[Self],
+        _m: &mut [Self],
+        _v: &mut [Self],
+        _target: Option<(&mut [Self], Self, Self)>,
+    ) -> usize {
+        0
+    }
     fn from_f64_lossy(x: f64) -> Self;
     fn to_f64(self) -> f64;
+}
+
+/// Per-step constants of an Adam update: `m ← b1·m + one_b1·g`, `v ← b2·v + one_b2·g·g`
+/// (moments below `tiny` flushed to zero), `θ ← θ − step·m / (√v·inv_sqrt_bc2 + eps)`.
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy)]
+pub struct AdamCoefs<T> {
+    pub step: T,
+    pub inv_sqrt_bc2: T,
+    pub b1: T,
+    pub b2: T,
+    pub one_b1: T,
+    pub one_b2: T,
+    pub eps: T,
+    pub tiny: T,
 }
 
 impl Scalar for f32 {
@@ -62,6 +92,17 @@ impl Scalar for f32 {
         c: &mut [f32],
     ) {
         sgemm_bias(m, n, k, a, b, bias, relu, c)
+    }
+    #[inline]
+    fn adam_prefix(
+        c: &AdamCoefs<f32>,
+        p: &mut [f32],
+        g: &[f32],
+        m: &mut [f32],
+        v: &mut [f32],
+        target: Option<(&mut [f32], f32, f32)>,
+    ) -> usize {
+        crate::gemm::adam_f32_prefix(c, p, g, m, v, target)
     }
     #[inline]
     fn from_f64_lossy(x: f64) -> f32 {

@@ -7,6 +7,7 @@
 //! `dWᵀ = Xᵀ · dZ`, `db = Σ_rows dZ`, `dX = dZ · W` — all three are single [`Scalar::gemm`]
 //! calls on the stored slices with transpose flags, without copies.
 
+use crate::scalar::AdamCoefs;
 use crate::{Activation, Layer, Mlp, Scalar};
 use nalgebra::{DMatrix, DVector};
 use rand::Rng;
@@ -325,6 +326,35 @@ impl<T: Scalar> Mlp<T> {
         }
     }
 
+    /// After a [`Mlp::backward_partial`] on `ws`: column `col` of the gradient w.r.t. the
+    /// input for rows `[r0, r0 + out.len())`, written to `out` — the same values as those
+    /// columns of [`Workspace::input_grad`] (up to summation order) at a fraction of the cost of
+    /// the full input gradient (DDPG needs only `∂Q/∂a` of the actor's rows).
+    ///
+    /// Panics if the rows exceed those of the last pass or `col` is not an input.
+    pub fn input_grad_col(&self, ws: &Workspace<T>, col: usize, r0: usize, out: &mut [T]) {
+        let rows = out.len();
+        assert!(r0 + rows <= ws.rows, "rows beyond the last pass");
+        let Some(l) = self.layers.first() else {
+            return;
+        };
+        assert!(col < l.n_in(), "no input column {col}");
+        let n_out = l.n_out();
+        // dX[r, col] = Σ_o dZ₀[r, o]·W[o, col]; row `col` of the `[in, out]` storage is W[·, col].
+        T::gemm(
+            rows,
+            1,
+            n_out,
+            T::one(),
+            &ws.deltas[0][r0 * n_out..(r0 + rows) * n_out],
+            false,
+            &l.weight.as_slice()[col * n_out..(col + 1) * n_out],
+            false,
+            T::zero(),
+            out,
+        );
+    }
+
     /// Polyak update `self ← (1 − tau)·self + tau·src` (DDPG's soft target update).
     pub fn soft_update(&mut self, src: &Mlp<T>, tau: T) {
         let keep = T::one() - tau;
@@ -415,7 +445,7 @@ impl<T: Scalar> Adam<T> {
         let bc1 = 1.0 - self.beta1.powi(t);
         let bc2 = 1.0 - self.beta2.powi(t);
         // θ -= lr/bc1 · m / (sqrt(v)/sqrt(bc2) + eps), as PyTorch.
-        let c = AdamConsts {
+        let c = AdamCoefs {
             step: T::from_f64_lossy(self.lr / bc1),
             inv_sqrt_bc2: T::from_f64_lossy(1.0 / bc2.sqrt()),
             b1: T::from_f64_lossy(self.beta1),
@@ -443,7 +473,7 @@ impl<T: Scalar> Adam<T> {
             match target.as_mut() {
                 None => {
                     for (p, gr, m, v) in params {
-                        adam_tensor(&c, p, gr, m, v);
+                        adam_tensor(&c, p, gr, m, v, None);
                     }
                 }
                 Some((tnet, tau)) => {
@@ -452,10 +482,7 @@ impl<T: Scalar> Adam<T> {
                     let tl = &mut tnet.layers[i];
                     let targets = [tl.weight.as_mut_slice(), tl.bias.as_mut_slice()];
                     for ((p, gr, m, v), tp) in params.into_iter().zip(targets) {
-                        adam_tensor(&c, p, gr, m, v);
-                        for (a, b) in tp.iter_mut().zip(p.iter()) {
-                            *a = keep * *a + tau * *b;
-                        }
+                        adam_tensor(&c, p, gr, m, v, Some((tp, tau, keep)));
                     }
                 }
             }
@@ -463,20 +490,56 @@ impl<T: Scalar> Adam<T> {
     }
 }
 
-/// Per-step constants of an Adam update.
-struct AdamConsts<T> {
-    step: T,
-    inv_sqrt_bc2: T,
-    b1: T,
-    b2: T,
-    one_b1: T,
-    one_b2: T,
-    eps: T,
-    tiny: T,
+/// One Adam step on one tensor, then (with `target = Some((t, tau, keep))`) its soft target
+/// update `t ← keep·t + tau·p`, in one pass. The vector kernel of [`Scalar::adam_prefix`] does a
+/// prefix with the same operations in the same order, so the result does not depend on it.
+#[inline]
+fn adam_tensor<T: Scalar>(
+    c: &AdamCoefs<T>,
+    p: &mut [T],
+    g: &[T],
+    m: &mut [T],
+    v: &mut [T],
+    mut target: Option<(&mut [T], T, T)>,
+) {
+    let n = p.len();
+    assert!(
+        g.len() == n && m.len() == n && v.len() == n,
+        "Adam: tensor shapes"
+    );
+    if let Some((t, _, _)) = target.as_ref() {
+        assert_eq!(t.len(), n, "Adam: target shape");
+    }
+    let done = T::adam_prefix(
+        c,
+        p,
+        g,
+        m,
+        v,
+        target
+            .as_mut()
+            .map(|(t, tau, keep)| (&mut **t, *tau, *keep)),
+    );
+    adam_scalar(
+        c,
+        &mut p[done..],
+        &g[done..],
+        &mut m[done..],
+        &mut v[done..],
+        target.map(|(t, tau, keep)| (&mut t[done..], tau, keep)),
+    );
 }
 
+/// The reference loop of [`adam_tensor`].
 #[inline]
-fn adam_tensor<T: Scalar>(c: &AdamConsts<T>, p: &mut [T], g: &[T], m: &mut [T], v: &mut [T]) {
+fn adam_scalar<T: Scalar>(
+    c: &AdamCoefs<T>,
+    p: &mut [T],
+    g: &[T],
+    m: &mut [T],
+    v: &mut [T],
+    target: Option<(&mut [T], T, T)>,
+) {
     for (((p, &gr), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
         let mi = c.b1 * *m + c.one_b1 * gr;
         let vi = c.b2 * *v + c.one_b2 * gr * gr;
@@ -486,6 +549,11 @@ fn adam_tensor<T: Scalar>(c: &AdamConsts<T>, p: &mut [T], g: &[T], m: &mut [T], 
         *m = if mi.abs() < c.tiny { T::zero() } else { mi };
         *v = if vi < c.tiny { T::zero() } else { vi };
         *p -= c.step * *m / ((*v).sqrt() * c.inv_sqrt_bc2 + c.eps);
+    }
+    if let Some((t, tau, keep)) = target {
+        for (a, b) in t.iter_mut().zip(p.iter()) {
+            *a = keep * *a + tau * *b;
+        }
     }
 }
 
@@ -556,6 +624,48 @@ mod tests {
         assert_eq!(a, b);
         assert_eq!(ta, tb);
         assert_eq!(oa, ob);
+    }
+
+    /// The f32 vector kernel (whole 16-lane blocks) gives the scalar loop's bits, including
+    /// flushed, zero, NaN and large moments, with and without the target update.
+    #[test]
+    fn adam_vector_prefix_matches_scalar_loop() {
+        let n = 16 * 5 + 3;
+        let vals = |s: f32| -> Vec<f32> { (0..n).map(|i| ((i as f32 + s) * 0.73).sin()).collect() };
+        let mut g = vals(0.1);
+        g[3] = 0.0;
+        g[20] = 1e-20;
+        g[21] = f32::NAN;
+        g[40] = 1e4;
+        let mut m0 = vals(0.2).iter().map(|x| x * 1e-3).collect::<Vec<_>>();
+        m0[3] = 1e-31;
+        let mut v0 = vals(0.3).iter().map(|x| x * x * 1e-6).collect::<Vec<_>>();
+        v0[3] = 1e-31;
+        let p0 = vals(0.4);
+        let t0 = vals(0.5);
+        let c = AdamCoefs {
+            step: 1e-3 / 0.1,
+            inv_sqrt_bc2: 1.0 / 0.001f32.sqrt(),
+            b1: 0.9,
+            b2: 0.999,
+            one_b1: 0.1,
+            one_b2: 0.001,
+            eps: 1e-8,
+            tiny: 1e-30,
+        };
+        for with_target in [false, true] {
+            let (mut p1, mut m1, mut v1, mut t1) = (p0.clone(), m0.clone(), v0.clone(), t0.clone());
+            let (mut p2, mut m2, mut v2, mut t2) = (p0.clone(), m0.clone(), v0.clone(), t0.clone());
+            let tgt1 = with_target.then_some((&mut t1[..], 0.01f32, 0.99f32));
+            adam_tensor(&c, &mut p1, &g, &mut m1, &mut v1, tgt1);
+            let tgt2 = with_target.then_some((&mut t2[..], 0.01f32, 0.99f32));
+            adam_scalar(&c, &mut p2, &g, &mut m2, &mut v2, tgt2);
+            let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&p1), bits(&p2));
+            assert_eq!(bits(&m1), bits(&m2));
+            assert_eq!(bits(&v1), bits(&v2));
+            assert_eq!(bits(&t1), bits(&t2));
+        }
     }
 
     #[test]

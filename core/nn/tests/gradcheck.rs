@@ -226,4 +226,13 @@ fn partial_backward_matches_separate_passes() {
     for (a, b) in gin[top * 8..].iter().zip(ws2.input_grad()) {
         assert!((a - b).abs() < 1e-14);
     }
+    // One input column of the bottom rows (the critic's ∂Q/∂a) equals that column of the
+    // full input gradient.
+    for col in [0, 7] {
+        let mut da = vec![0.0; bottom];
+        net.input_grad_col(&ws, col, top, &mut da);
+        for (r, v) in da.iter().enumerate() {
+            assert!((v - gin[(top + r) * 8 + col]).abs() < 1e-14);
+        }
+    }
 }
