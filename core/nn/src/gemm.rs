@@ -431,16 +431,31 @@ mod avx512 {
                         );
                     }
                 } else {
-                    for jj in 0..NR {
-                        if jj < nr {
-                            let src = b.add((j0 + jj) * csb + k0 * rsb);
-                            for l in 0..kc {
-                                *pack.add(l * NR + jj) = *src.add(l * rsb);
+                    // B stored transposed (`rsb = 1`): 16 × 16 blocks transposed in registers.
+                    for jb in [0, 16] {
+                        let mut lb = 0;
+                        while lb < kc {
+                            if jb + 16 <= nr && lb + 16 <= kc && rsb == 1 {
+                                let mut rows = [_mm512_setzero_ps(); 16];
+                                for (t, row) in rows.iter_mut().enumerate() {
+                                    *row = _mm512_loadu_ps(b.add((j0 + jb + t) * csb + k0 + lb));
+                                }
+                                let cols = transpose16(&rows);
+                                for (cidx, col) in cols.iter().enumerate() {
+                                    _mm512_storeu_ps(pack.add((lb + cidx) * NR + jb), *col);
+                                }
+                            } else {
+                                for l in lb..kc.min(lb + 16) {
+                                    for jj in jb..jb + 16 {
+                                        *pack.add(l * NR + jj) = if jj < nr {
+                                            *b.add((k0 + l) * rsb + (j0 + jj) * csb)
+                                        } else {
+                                            0.0
+                                        };
+                                    }
+                                }
                             }
-                        } else {
-                            for l in 0..kc {
-                                *pack.add(l * NR + jj) = 0.0;
-                            }
+                            lb += 16;
                         }
                     }
                 }
@@ -557,6 +572,41 @@ mod avx512 {
             }
             i += 16;
         }
+    }
+
+    /// The transpose of a 16 × 16 block given as 16 rows: element `c` of row `r` becomes
+    /// element `r` of column `c`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    fn transpose16(r: &[__m512; 16]) -> [__m512; 16] {
+        // Pairs of rows interleaved within 128-bit lanes.
+        let mut t = [_mm512_setzero_ps(); 16];
+        for i in 0..8 {
+            t[2 * i] = _mm512_unpacklo_ps(r[2 * i], r[2 * i + 1]);
+            t[2 * i + 1] = _mm512_unpackhi_ps(r[2 * i], r[2 * i + 1]);
+        }
+        // u[4g + j]: rows 4g..4g+4 of columns j, j+4, j+8, j+12 (one per 128-bit lane).
+        let mut u = [_mm512_setzero_ps(); 16];
+        for g in 0..4 {
+            let b = 4 * g;
+            u[b] = _mm512_shuffle_ps::<0x44>(t[b], t[b + 2]);
+            u[b + 1] = _mm512_shuffle_ps::<0xEE>(t[b], t[b + 2]);
+            u[b + 2] = _mm512_shuffle_ps::<0x44>(t[b + 1], t[b + 3]);
+            u[b + 3] = _mm512_shuffle_ps::<0xEE>(t[b + 1], t[b + 3]);
+        }
+        // Gather the four row groups' lanes of each column.
+        let mut out = [_mm512_setzero_ps(); 16];
+        for j in 0..4 {
+            let v1 = _mm512_shuffle_f32x4::<0x88>(u[j], u[4 + j]);
+            let v2 = _mm512_shuffle_f32x4::<0xDD>(u[j], u[4 + j]);
+            let w1 = _mm512_shuffle_f32x4::<0x88>(u[8 + j], u[12 + j]);
+            let w2 = _mm512_shuffle_f32x4::<0xDD>(u[8 + j], u[12 + j]);
+            out[j] = _mm512_shuffle_f32x4::<0x88>(v1, w1);
+            out[j + 8] = _mm512_shuffle_f32x4::<0xDD>(v1, w1);
+            out[j + 4] = _mm512_shuffle_f32x4::<0x88>(v2, w2);
+            out[j + 12] = _mm512_shuffle_f32x4::<0xDD>(v2, w2);
+        }
+        out
     }
 
     /// `c[m] = alpha·A·b + beta·c` for a vector `b[k]`: with `rows_contiguous`, A is row-major
@@ -833,6 +883,8 @@ mod tests {
             (130, 1, 37),
             (7, 1, 5),
             (256, 1, 64),
+            (20, 64, 48),
+            (5, 40, 35),
         ];
         for (m, n, k) in shapes {
             let a: Vec<f64> = (0..m * k).map(|i| (i as f64 * 0.37).sin()).collect();
