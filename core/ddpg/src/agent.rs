@@ -194,19 +194,20 @@ impl Agent {
         // ∂Q/∂a of the second half: only the action column of the input gradient.
         self.critic
             .input_grad_col(&sc.ws_critic, d, rows, &mut sc.y[..rows]);
-        self.actor.backward(
-            &mut sc.ws_actor,
-            &sc.y[..rows],
-            Some(&mut sc.g_actor),
-            false,
-        );
-        // --- Adam steps with the soft target updates fused in.
+        // --- Adam steps with the soft target updates fused in. The critic is not needed any
+        // more (∂Q/∂a is taken), so its step runs now, while its gradients are still in cache.
         let tau = self.tau as f32;
         self.critic_opt.step_with_target(
             &mut self.critic,
             &sc.g_critic,
             &mut self.critic_target,
             tau,
+        );
+        self.actor.backward(
+            &mut sc.ws_actor,
+            &sc.y[..rows],
+            Some(&mut sc.g_actor),
+            false,
         );
         self.actor_opt
             .step_with_target(&mut self.actor, &sc.g_actor, &mut self.actor_target, tau);

@@ -417,7 +417,10 @@ mod avx512 {
             loop {
                 let kc = KC.min(k - k0);
                 let beta_eff = if k0 == 0 { beta } else { 1.0 };
-                if csb == 1 {
+                // A single row tile (e.g. the one-row forward pass of acting) reads full-width
+                // rows of B in place: there is no reuse that packing would pay for.
+                let direct = csb == 1 && m <= MR && nr == NR;
+                if csb == 1 && !direct {
                     let lo = nr.min(16);
                     let m0 = ((1u32 << lo) - 1) as __mmask16;
                     let m1 = ((1u32 << (nr - lo)) - 1) as __mmask16;
@@ -430,7 +433,7 @@ mod avx512 {
                             _mm512_maskz_loadu_ps(m1, src.wrapping_add(16)),
                         );
                     }
-                } else {
+                } else if csb != 1 {
                     // B stored transposed (`rsb = 1`): 16 × 16 blocks transposed in registers.
                     for jb in [0, 16] {
                         let mut lb = 0;
@@ -459,7 +462,11 @@ mod avx512 {
                         }
                     }
                 }
-                let (bp, ldb) = (pack.cast_const(), NR);
+                let (bp, ldb) = if direct {
+                    (b.add(k0 * rsb + j0), rsb)
+                } else {
+                    (pack.cast_const(), NR)
+                };
                 let last = k0 + kc >= k;
                 // The bias joins in the first pass over the depth, the ReLU in the last.
                 let bias = if k0 == 0 && !ep.bias.is_null() {
