@@ -129,8 +129,9 @@ impl Agent {
 
     /// The deterministic action `μ(s)` for one normalized state (no allocation).
     pub fn act(&mut self, obs: &[f32]) -> f32 {
-        // The packed-GEMM path (not `Mlp::forward_one`): it is what the shipped model's run
-        // used, so its checkpoints resume bit-exactly.
+        // The batch GEMM path (not `Mlp::forward_one`), as the run that wrote a checkpoint
+        // used, so checkpoints resume bit-exactly on the same build and CPU. (Checkpoints from
+        // builds before the AVX-512 kernel resume, but continue with other rounding.)
         let y = self.actor.forward_ws(&mut self.scratch.ws_act1, obs, 1);
         y[0]
     }
