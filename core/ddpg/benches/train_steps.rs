@@ -1,6 +1,8 @@
 //! Training throughput: environment steps per second with one DDPG update per step at the
 //! paper's sizes (actor 7-256-256-1, critic 8-256-256-1, batch 64), one core.
-//! Run: `cargo bench -p rlshap-ddpg --bench train_steps`.
+//! Run: `cargo bench -p rlshap-ddpg --bench train_steps`. On CPUs with AVX-512 the update is
+//! also timed with the kernels switched off (`update_only_batch64_portable_kernels`, the
+//! matrixmultiply path), for the speed-up in one process.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use rlshap_ddpg::{Config, Trainer};
@@ -36,6 +38,14 @@ fn bench(c: &mut Criterion) {
     g.bench_function("update_only_batch64", |b| {
         b.iter(|| black_box(t.agent.update(&batch)))
     });
+    // The same update on the portable path (matrixmultiply, scalar Adam), for the ratio.
+    if rlshap_nn::gemm::simd_kernels_active() {
+        rlshap_nn::gemm::set_simd_kernels(false);
+        g.bench_function("update_only_batch64_portable_kernels", |b| {
+            b.iter(|| black_box(t.agent.update(&batch)))
+        });
+        rlshap_nn::gemm::set_simd_kernels(true);
+    }
     g.finish();
 }
 

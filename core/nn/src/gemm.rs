@@ -12,6 +12,37 @@
 
 #![allow(unsafe_code)]
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Whether the AVX-512 kernels may be used (where built and supported); see
+/// [`set_simd_kernels`].
+static SIMD_KERNELS: AtomicBool = AtomicBool::new(true);
+
+/// Allows (default) or forbids the AVX-512 kernels for the whole process; with `false` every
+/// product goes to `matrixmultiply` and Adam runs its scalar loop, as before the kernels
+/// existed. For benchmarks that compare the two paths in one process.
+pub fn set_simd_kernels(on: bool) {
+    SIMD_KERNELS.store(on, Ordering::Relaxed);
+}
+
+/// `true` if this build and CPU run the AVX-512 kernels and they are not switched off.
+pub fn simd_kernels_active() -> bool {
+    simd_available()
+}
+
+#[inline]
+fn simd_available() -> bool {
+    #[cfg(all(rlshap_avx512, target_arch = "x86_64"))]
+    {
+        SIMD_KERNELS.load(Ordering::Relaxed) && std::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(all(rlshap_avx512, target_arch = "x86_64")))]
+    {
+        let _ = SIMD_KERNELS.load(Ordering::Relaxed);
+        false
+    }
+}
+
 macro_rules! gemm_impl {
     ($name:ident, $t:ty, $kernel:path, $fast:path) => {
         /// `C[m×n] = alpha · op(A)[m×k] · op(B)[k×n] + beta · C`, row-major.
@@ -192,11 +223,11 @@ fn sgemm_fast(
     c: &mut [f32],
 ) -> bool {
     let vector = n == 1 && (csa == 1 || rsa == 1);
-    if (n < 16 && !vector) || !std::is_x86_feature_detected!("avx512f") {
+    if (n < 16 && !vector) || !simd_available() {
         return false;
     }
     if vector {
-        // SAFETY: AVX-512F is available (checked above); A is a contiguous `[m, k]` or
+        // SAFETY: AVX-512F is available (detected above); A is a contiguous `[m, k]` or
         // `[k, m]` matrix of `m·k` elements, B a vector of `k` (`rsb = 1` when `n = 1`) and C
         // one of `m` (caller's asserts), so every index the kernel forms is in bounds.
         unsafe {
@@ -213,7 +244,7 @@ fn sgemm_fast(
         }
         return true;
     }
-    // SAFETY: AVX-512F is available (checked above). The strides are those of contiguous
+    // SAFETY: AVX-512F is available (detected above). The strides are those of contiguous
     // row-major `[m, k]` / `[k, m]` (A) and `[k, n]` / `[n, k]` (B) matrices whose slices the
     // caller checked to hold `m·k` and `k·n` elements, and C holds `m·n` elements with row
     // stride `n`, so every address the kernel forms is inside its slice (see `avx512::sgemm`).
@@ -251,7 +282,7 @@ fn sgemm_bias_fast(
     relu: bool,
     c: &mut [f32],
 ) -> bool {
-    if n < 16 || !std::is_x86_feature_detected!("avx512f") {
+    if n < 16 || !simd_available() {
         return false;
     }
     assert!(
@@ -266,7 +297,7 @@ fn sgemm_bias_fast(
         b.len(),
         k * n
     );
-    // SAFETY: AVX-512F is available (checked above); A `[m, k]`, B `[k, n]` and C `[m, n]` are
+    // SAFETY: AVX-512F is available (detected above); A `[m, k]`, B `[k, n]` and C `[m, n]` are
     // contiguous row-major with the lengths asserted here and by the caller, and the bias
     // holds `n` elements (checked by the caller), so every address the kernel forms is inside
     // its slice; `c` is a `&mut` slice and cannot alias the others.
@@ -313,7 +344,7 @@ pub(crate) fn adam_f32_prefix(
     );
     let done = n / 16 * 16;
     #[cfg(all(rlshap_avx512, target_arch = "x86_64"))]
-    if done > 0 && std::is_x86_feature_detected!("avx512f") {
+    if done > 0 && simd_available() {
         let (tp, tau, keep) = match target {
             Some((t, tau, keep)) => {
                 assert_eq!(t.len(), n, "adam: target shape");
@@ -321,7 +352,7 @@ pub(crate) fn adam_f32_prefix(
             }
             None => (core::ptr::null_mut(), 0.0, 0.0),
         };
-        // SAFETY: AVX-512F is available (checked above); all five slices hold `n ≥ done`
+        // SAFETY: AVX-512F is available (detected above); all five slices hold `n ≥ done`
         // elements (asserted above) and the `&mut` ones cannot alias each other or `g`.
         unsafe {
             avx512::adam(
