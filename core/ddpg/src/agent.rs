@@ -129,8 +129,9 @@ impl Agent {
 
     /// The deterministic action `μ(s)` for one normalized state (no allocation).
     pub fn act(&mut self, obs: &[f32]) -> f32 {
-        // The packed-GEMM path (not `Mlp::forward_one`): it is what the shipped model's run
-        // used, so its checkpoints resume bit-exactly.
+        // The batch GEMM path (not `Mlp::forward_one`), as the run that wrote a checkpoint
+        // used, so checkpoints resume bit-exactly on the same build and CPU. (Checkpoints from
+        // builds before the AVX-512 kernel resume, but continue with other rounding.)
         let y = self.actor.forward_ws(&mut self.scratch.ws_act1, obs, 1);
         y[0]
     }
@@ -189,25 +190,25 @@ impl Agent {
             &mut sc.ws_critic,
             &sc.d[..2 * rows],
             Some((&mut sc.g_critic, rows)),
-            true,
-        );
-        let gin = sc.ws_critic.input_grad();
-        for r in 0..rows {
-            sc.y[r] = gin[(rows + r) * w + d];
-        }
-        self.actor.backward(
-            &mut sc.ws_actor,
-            &sc.y[..rows],
-            Some(&mut sc.g_actor),
             false,
         );
-        // --- Adam steps with the soft target updates fused in.
+        // ∂Q/∂a of the second half: only the action column of the input gradient.
+        self.critic
+            .input_grad_col(&sc.ws_critic, d, rows, &mut sc.y[..rows]);
+        // --- Adam steps with the soft target updates fused in. The critic is not needed any
+        // more (∂Q/∂a is taken), so its step runs now, while its gradients are still in cache.
         let tau = self.tau as f32;
         self.critic_opt.step_with_target(
             &mut self.critic,
             &sc.g_critic,
             &mut self.critic_target,
             tau,
+        );
+        self.actor.backward(
+            &mut sc.ws_actor,
+            &sc.y[..rows],
+            Some(&mut sc.g_actor),
+            false,
         );
         self.actor_opt
             .step_with_target(&mut self.actor, &sc.g_actor, &mut self.actor_target, tau);
