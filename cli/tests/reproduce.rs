@@ -134,12 +134,30 @@ fn reproduces_figure_4_and_draws_figure_5_with_both_methods() {
         std::fs::read(out.join("exact/rl_shap.png")).unwrap()
     );
 
-    // The committed background of the paper launch file is exactly this run's logged states.
+    // The committed background of the paper launch file is this run's logged states. Bit for
+    // bit on this machine's kind; the actor's f32 rounding depends on the CPU's GEMM path
+    // (AVX-512 or not), which moves the states by ~1e-6, so compare with a tolerance.
+    let rows = |text: &str| -> Vec<Vec<f64>> {
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
+    let ours = rows(&std::fs::read_to_string(out.join("states.csv")).unwrap());
+    let committed = rows(&std::fs::read_to_string(repo("models/paper_route_states.csv")).unwrap());
     assert_eq!(
-        std::fs::read_to_string(out.join("states.csv")).unwrap(),
-        std::fs::read_to_string(repo("models/paper_route_states.csv")).unwrap(),
+        ours.len(),
+        committed.len(),
         "models/paper_route_states.csv is stale: regenerate it with `rlshap reproduce-paper`"
     );
+    for (i, (a, b)) in ours.iter().zip(&committed).enumerate() {
+        for (x, y) in a.iter().zip(b) {
+            assert!(
+                (x - y).abs() < 1e-4,
+                "state {i}: {x} vs committed {y}: regenerate models/paper_route_states.csv"
+            );
+        }
+    }
 }
 
 #[test]
