@@ -158,18 +158,18 @@ fn main() {
         "recorder_node end to end: Explanation ({:.0} bytes mean), reliable keep-last 10, loopback, {secs} s per rate",
         bytes as f64 / msgs.len() as f64
     );
-    // The suite's QoS on both sides, then a recorder whose reader keeps 1000 samples (the
-    // publisher still keeps 10): where the losses happen.
+    // The recorder's default (its readers keep 1000 samples, the publisher 10), then readers
+    // with the suite's keep-last 10: where losses happen when the recorder falls behind.
     for (what, extra, rates) in [
         (
-            "recorder with the suite's QoS (keep-last 10)",
+            "recorder default (reader keep-last 1000)",
             &[][..],
             &[1_000, 2_000, 5_000, 7_500, 10_000, 20_000, 0][..],
         ),
         (
-            "recorder reader keep-last 1000 (--qos-depth 1000)",
-            &["--qos-depth", "1000"][..],
-            &[10_000, 20_000, 0][..],
+            "recorder reader keep-last 10 (--reader-depth 10)",
+            &["--reader-depth", "10"][..],
+            &[5_000, 10_000, 20_000, 0][..],
         ),
     ] {
         println!("{what}:");

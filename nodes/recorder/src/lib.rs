@@ -16,6 +16,7 @@ use rlshap_node::raw::RawSub;
 use rlshap_node::shutdown::Shutdown;
 use rlshap_node::{NodeArgs, QosArgs, RosNode, Topics};
 use ros2_client::dds::rustdds::mio1;
+use ros2_client::qos::History;
 use ros2_client::ros2::LogLevel;
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -53,6 +54,11 @@ pub struct Args {
     /// On shutdown, keep recording until the topics are quiet this long (ms), at most 3 s.
     #[arg(long, default_value_t = 300)]
     pub quiet_ms: u64,
+    /// History depth of the recorder's own readers (keep-last), for every topic: a deep
+    /// history lets it fall behind briefly (a slow disk, a burst at many times real time)
+    /// without losing samples. The QoS written into the bag stays the publishers' (`--qos-*`).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub reader_depth: u32,
     #[command(flatten)]
     pub node: NodeArgs,
 }
@@ -177,7 +183,11 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let dp = ros.participant();
     let poll = mio1::Poll::new().context("creating a poll")?;
     let mut subs = Vec::new();
+    let reader_history = History::KeepLast {
+        depth: args.reader_depth as usize,
+    };
     for (i, (spec, qos)) in selected.into_iter().enumerate() {
+        let qos = qos.history(reader_history);
         let mut sub = RawSub::new(&dp, &spec.name, &spec.type_name, &qos)?;
         sub.register(&poll, i)?;
         bag.add_topic(spec).map_err(|e| anyhow!("{e}"))?;
