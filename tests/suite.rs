@@ -415,15 +415,6 @@ fn missing_or_corrupt_actor_file_exits_non_zero_with_a_clear_error() {
 
 /// An explanation as the explainer publishes it (7 features), for step `step`.
 fn explanation(step: u32) -> Explanation {
-    let names = [
-        "velocity",
-        "prev_acceleration",
-        "current_speed_limit",
-        "future_speed_limit_1",
-        "future_speed_limit_2",
-        "future_distance_1",
-        "future_distance_2",
-    ];
     let k = f64::from(step);
     Explanation {
         header: rlshap_msgs::Header {
@@ -434,7 +425,10 @@ fn explanation(step: u32) -> Explanation {
         step,
         method: "exact".into(),
         model_id: "ddpg_longicontrol".into(),
-        feature_names: names.iter().map(|s| s.to_string()).collect(),
+        feature_names: rlshap_sim::ACTOR_FEATURES
+            .iter()
+            .map(|f| f.name().to_string())
+            .collect(),
         feature_values: (0..7).map(|i| k * 0.01 + f64::from(i)).collect(),
         feature_values_normalized: (0..7)
             .map(|i| (k * 0.001 + f64::from(i) * 0.1) % 1.0)
