@@ -60,30 +60,41 @@ pub struct PlotOptions {
     pub formats: Vec<Format>,
 }
 
+impl From<XArg> for XAxis {
+    fn from(x: XArg) -> XAxis {
+        match x {
+            XArg::Position => XAxis::Position,
+            XArg::Time => XAxis::Time,
+            XArg::Step => XAxis::Step,
+        }
+    }
+}
+
+/// The requested image formats, each once, in the order given.
+pub fn formats(args: &[FormatArg]) -> Vec<Format> {
+    let mut formats: Vec<Format> = Vec::new();
+    for f in args {
+        let f = match f {
+            FormatArg::Png => Format::Png,
+            FormatArg::Svg => Format::Svg,
+        };
+        if !formats.contains(&f) {
+            formats.push(f);
+        }
+    }
+    formats
+}
+
 impl PlotArgs {
     pub fn options(&self) -> PlotOptions {
-        let mut formats: Vec<Format> = Vec::new();
-        for f in &self.format {
-            let f = match f {
-                FormatArg::Png => Format::Png,
-                FormatArg::Svg => Format::Svg,
-            };
-            if !formats.contains(&f) {
-                formats.push(f);
-            }
-        }
         PlotOptions {
-            x_axis: match self.x {
-                XArg::Position => XAxis::Position,
-                XArg::Time => XAxis::Time,
-                XArg::Step => XAxis::Step,
-            },
+            x_axis: self.x.into(),
             state: match (self.at, self.step) {
                 (Some(m), _) => Some(StateSelector::At(m)),
                 (None, Some(n)) => Some(StateSelector::Step(n)),
                 (None, None) => None,
             },
-            formats,
+            formats: formats(&self.format),
         }
     }
 }

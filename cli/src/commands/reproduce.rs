@@ -8,14 +8,14 @@
 //! labelled "Distance in m" is the log index, so the paper's "270 m" is that state).
 
 use crate::commands::explain::to_csv;
-use crate::commands::plot::{plot_route, FormatArg, PlotOptions, XArg};
+use crate::commands::plot::{formats, plot_route, FormatArg, PlotOptions, XArg};
 use crate::error::input;
 use crate::io::write_atomic;
 use anyhow::{Context, Result};
 use clap::Args;
 use rlshap_ddpg::eval::features_by_name;
 use rlshap_nn::ActorModel;
-use rlshap_plot::{Format, Route, RouteStep, StateSelector, StepExplanation, XAxis};
+use rlshap_plot::{Route, RouteStep, StateSelector, StepExplanation};
 use rlshap_shap::states::{StatesFormat, StatesTable};
 use rlshap_shap::Precision;
 use rlshap_shap::{build_actor_explainer, BackgroundSet, Explanation, Method, Options};
@@ -200,26 +200,26 @@ struct Timing {
 
 const PAPER_ACTOR: &[u8] = include_bytes!("../../../models/paper_ddpg_actor.safetensors");
 
-fn load_model(path: Option<&Path>) -> Result<ActorModel> {
+/// The model to drive, and whether it is the paper's actor (the embedded one, or a file
+/// with the same weights).
+fn load_model(path: Option<&Path>) -> Result<(ActorModel, bool)> {
     let paper = ActorModel::from_bytes(PAPER_ACTOR)
         .map_err(|e| anyhow::anyhow!("embedded paper_ddpg_actor.safetensors: {e}"))?;
     match path {
-        None => Ok(paper),
-        Some(p) => ActorModel::load(p).map_err(input),
+        None => Ok((paper, true)),
+        Some(p) => {
+            let m = ActorModel::load(p).map_err(input)?;
+            let is_paper = m.model_id() == paper.model_id();
+            Ok((m, is_paper))
+        }
     }
-}
-
-fn paper_id() -> Option<String> {
-    ActorModel::from_bytes(PAPER_ACTOR)
-        .ok()
-        .map(|m| m.model_id())
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
     if a.threads == Some(0) {
         return Err(input("--threads 0: at least one thread is needed"));
     }
-    let model = load_model(a.model.as_deref())?;
+    let (model, is_paper) = load_model(a.model.as_deref())?;
     let src = a
         .model
         .as_ref()
@@ -306,7 +306,6 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     .map_err(input)?;
     let deep_row = MethodRow::new("deep", "f32", names, &deep[a.index]);
     let exact_row = MethodRow::new("exact", "f64", names, &exact64);
-    let is_paper = paper_id().is_some_and(|id| id == model.model_id());
     let max_dev = PAPER_FIGURE_4
         .iter()
         .map(|&(n, want)| (deep_row.get(n) - want).abs())
@@ -375,11 +374,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         )?,
     ];
     let plot = PlotOptions {
-        x_axis: match a.x {
-            XArg::Position => XAxis::Position,
-            XArg::Time => XAxis::Time,
-            XArg::Step => XAxis::Step,
-        },
+        x_axis: a.x.into(),
         state: Some(StateSelector::Step(a.index as u32)),
         formats: formats(&a.format),
     };
@@ -406,20 +401,6 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf> {
     let p = dir.join(name);
     write_atomic(&p, bytes)?;
     Ok(p)
-}
-
-fn formats(args: &[FormatArg]) -> Vec<Format> {
-    let mut out = Vec::new();
-    for f in args {
-        let f = match f {
-            FormatArg::Png => Format::Png,
-            FormatArg::Svg => Format::Svg,
-        };
-        if !out.contains(&f) {
-            out.push(f);
-        }
-    }
-    out
 }
 
 /// The plot input: one step per logged state, numbered by log index.

@@ -1,36 +1,10 @@
 //! GFLOP/s of the f32 GEMM at the training shapes (batch 64, 256-wide layers), this crate's
-//! `sgemm` against plain `matrixmultiply`, min over repetitions (one thread).
+//! `sgemm` against plain `matrixmultiply` (its kernels switched off with
+//! `gemm::set_simd_kernels(false)`), min over repetitions (one thread).
 //!
 //! `cargo run --release -p rlshap-nn --example gemm_speed`
 
 use std::time::Instant;
-
-#[allow(unsafe_code)]
-#[allow(clippy::too_many_arguments)]
-fn mm(m: usize, n: usize, k: usize, a: &[f32], ta: bool, b: &[f32], tb: bool, c: &mut [f32]) {
-    let (rsa, csa) = if ta { (1, m as isize) } else { (k as isize, 1) };
-    let (rsb, csb) = if tb { (1, k as isize) } else { (n as isize, 1) };
-    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    // SAFETY: strides of contiguous row-major matrices whose lengths are checked above.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            rsa,
-            csa,
-            b.as_ptr(),
-            rsb,
-            csb,
-            0.0,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        )
-    }
-}
 
 fn time(reps: usize, mut f: impl FnMut()) -> f64 {
     let mut best = f64::INFINITY;
@@ -57,14 +31,16 @@ fn main() {
         let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
         let mut c = vec![0.0f32; m * n];
         let flop = 2.0 * (m * n * k) as f64;
-        let t_new = time(200, || {
-            rlshap_nn::gemm::sgemm(m, n, k, 1.0, &a, ta, &b, tb, 0.0, &mut c);
-            std::hint::black_box(&mut c);
-        });
-        let t_old = time(200, || {
-            mm(m, n, k, &a, ta, &b, tb, &mut c);
-            std::hint::black_box(&mut c);
-        });
+        let mut run = |simd: bool| {
+            // The crate's switch: off, every product goes to plain matrixmultiply.
+            rlshap_nn::gemm::set_simd_kernels(simd);
+            time(200, || {
+                rlshap_nn::gemm::sgemm(m, n, k, 1.0, &a, ta, &b, tb, 0.0, &mut c);
+                std::hint::black_box(&mut c);
+            })
+        };
+        let t_new = run(true);
+        let t_old = run(false);
         println!(
             "{name}: sgemm {:6.1} GFLOP/s ({:5.1} us), matrixmultiply {:6.1} GFLOP/s ({:5.1} us)",
             flop / t_new * 1e-9,

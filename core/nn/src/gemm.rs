@@ -43,6 +43,14 @@ fn simd_available() -> bool {
     }
 }
 
+/// Panics unless A, B and C hold `m·k`, `k·n` and `m·n` elements (a programming error).
+#[inline]
+fn check_lengths(m: usize, n: usize, k: usize, a: usize, b: usize, c: usize) {
+    assert!(a >= m * k, "gemm: A has {a} elements, needs {}", m * k);
+    assert!(b >= k * n, "gemm: B has {b} elements, needs {}", k * n);
+    assert!(c >= m * n, "gemm: C has {c} elements, needs {}", m * n);
+}
+
 macro_rules! gemm_impl {
     ($name:ident, $t:ty, $kernel:path, $fast:path) => {
         /// `C[m×n] = alpha · op(A)[m×k] · op(B)[k×n] + beta · C`, row-major.
@@ -62,24 +70,7 @@ macro_rules! gemm_impl {
             beta: $t,
             c: &mut [$t],
         ) {
-            assert!(
-                a.len() >= m * k,
-                "gemm: A has {} elements, needs {}",
-                a.len(),
-                m * k
-            );
-            assert!(
-                b.len() >= k * n,
-                "gemm: B has {} elements, needs {}",
-                b.len(),
-                k * n
-            );
-            assert!(
-                c.len() >= m * n,
-                "gemm: C has {} elements, needs {}",
-                c.len(),
-                m * n
-            );
+            check_lengths(m, n, k, a.len(), b.len(), c.len());
             if m == 0 || n == 0 {
                 return;
             }
@@ -140,12 +131,7 @@ macro_rules! gemm_bias_impl {
                 "gemm: bias has {} elements, needs {n}",
                 bias.len()
             );
-            assert!(
-                c.len() >= m * n,
-                "gemm: C has {} elements, needs {}",
-                c.len(),
-                m * n
-            );
+            check_lengths(m, n, k, a.len(), b.len(), c.len());
             if m == 0 || n == 0 {
                 return;
             }
@@ -285,20 +271,8 @@ fn sgemm_bias_fast(
     if n < 16 || !simd_available() {
         return false;
     }
-    assert!(
-        a.len() >= m * k,
-        "gemm: A has {} elements, needs {}",
-        a.len(),
-        m * k
-    );
-    assert!(
-        b.len() >= k * n,
-        "gemm: B has {} elements, needs {}",
-        b.len(),
-        k * n
-    );
     // SAFETY: AVX-512F is available (detected above); A `[m, k]`, B `[k, n]` and C `[m, n]` are
-    // contiguous row-major with the lengths asserted here and by the caller, and the bias
+    // contiguous row-major with the lengths asserted by the caller, and the bias
     // holds `n` elements (checked by the caller), so every address the kernel forms is inside
     // its slice; `c` is a `&mut` slice and cannot alias the others.
     unsafe {
