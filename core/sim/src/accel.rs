@@ -9,7 +9,7 @@ fn accel_from_power(v: f64, p_kw: f64) -> f64 {
         - (DRAG_COEFF * FRONTAL_AREA * AIR_DENSITY * (v * v) / (2.0 * MASS) + ROLLING_FRICTION * G)
 }
 
-/// The three lookup tables that map an action to an acceleration (spec §2).
+/// The three lookup tables that map an action to an acceleration (docs/longicontrol-spec.md §2).
 #[derive(Debug, Clone, PartialEq)]
 pub struct AccelTables {
     /// Maximum acceleration (75 kW, capped at 3 m/s²), per 1 m/s grid point.

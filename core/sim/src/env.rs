@@ -231,7 +231,7 @@ impl Env {
         let terminated = st.position >= TRACK_LENGTH;
         let truncated = !terminated && st.steps >= self.cfg.max_episode_steps;
 
-        // Reward (spec §7), operation order as the original.
+        // Reward (docs/longicontrol-spec.md §7), operation order as the original.
         let v_lim = self.sensor.current_limit;
         let forward = (st.velocity - v_lim).abs() / v_lim;
         let power_kw = self.power.power_kw(st.velocity, acc);

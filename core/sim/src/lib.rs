@@ -2,7 +2,7 @@
 //! changing speed limits over a 1 km route, with a 150 m preview of the next two limits.
 //!
 //! This crate is a bit-compatible port of the original Python environment
-//! (`gym_longicontrol`, Gym 0.21 API) and follows `longicontrol-spec.md` step by step:
+//! (`gym_longicontrol`, Gym 0.21 API) and follows `docs/longicontrol-spec.md` (copied from the project brief) step by step:
 //! the same physics, power model, reward terms, observation and, for random tracks, the same
 //! random-number stream (our seed `N` draws the original's tracks for seed `N`).
 //! It has no ROS types, no wall clock and no global random state.

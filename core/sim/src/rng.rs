@@ -1,5 +1,5 @@
 //! The random stream of the original environment: numpy's legacy `RandomState` (MT19937) seeded
-//! through Gym 0.21's `seeding.np_random`, and the track draws made from it (spec §9).
+//! through Gym 0.21's `seeding.np_random`, and the track draws made from it (docs/longicontrol-spec.md §9).
 
 use sha2::{Digest, Sha512};
 

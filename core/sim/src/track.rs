@@ -11,7 +11,7 @@ pub struct Track {
     lim: Vec<f64>,
 }
 
-/// What the preview sensor reports at a position (spec §5).
+/// What the preview sensor reports at a position (docs/longicontrol-spec.md §5).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorReading {
     /// Limit in force at the position (m/s).
