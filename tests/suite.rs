@@ -440,6 +440,7 @@ fn explanation(step: u32) -> Explanation {
         additivity_residual: 1e-9,
         background_size: 100,
         compute_time_ms: 4.2,
+        ..Default::default()
     }
 }
 

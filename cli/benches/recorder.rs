@@ -38,7 +38,7 @@ fn explanations() -> Vec<Explanation> {
         .unwrap()
         .into_iter()
         .filter(|m| m.topic == topic)
-        .map(|m| rlshap_msgs::cdr::decode(&m.data).unwrap())
+        .map(|m| Explanation::decode_cdr(&m.data).unwrap())
         .collect()
 }
 

@@ -43,7 +43,7 @@ pub fn route_from_bag(path: &Path) -> Result<Route> {
                 actions.insert((c.episode, c.step), c.action);
             }
             t if t == Explanation::TYPE_NAME => {
-                let e: Explanation = cdr::decode(&m.data).map_err(|e| bad(&m.topic, e))?;
+                let e = Explanation::decode_cdr(&m.data).map_err(|e| bad(&m.topic, e))?;
                 expl.insert((e.episode, e.step), e);
             }
             _ => {}

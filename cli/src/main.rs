@@ -32,5 +32,6 @@ fn init_tracing(verbose: u8) {
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(rlshap_node::logging::colour())
         .init();
 }

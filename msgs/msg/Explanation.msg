@@ -15,3 +15,10 @@ float64 policy_action               # the action the policy node sent
 float64 additivity_residual         # base_value + sum(shap_values) - model_output
 uint32 background_size
 float64 compute_time_ms             # wall time of the explanation
+# What to make of this explanation: bit flags, 0 = nothing to note. A new condition takes the
+# next free bit (2, 4, ...), e.g. a later "low fidelity" flag.
+uint8 STATUS_OK = 0
+# The state is plausible but outside the model's training bounds: the explanation extrapolates.
+uint8 STATUS_OUTSIDE_TRAINING_RANGE = 1
+uint8 status
+string status_detail                # why, e.g. "outside the training range: velocity = 41.2 m/s"; "" when OK

@@ -147,6 +147,74 @@ pub struct Explanation {
     pub additivity_residual: f64,
     pub background_size: u32,
     pub compute_time_ms: f64,
+    /// Bit flags ([`Explanation::STATUS_OK`], [`Explanation::STATUS_OUTSIDE_TRAINING_RANGE`]).
+    pub status: u8,
+    /// Why `status` is not OK, one line; empty when OK.
+    pub status_detail: String,
+}
+
+impl Explanation {
+    /// Nothing to note.
+    pub const STATUS_OK: u8 = 0;
+    /// The state is plausible but outside the model's training bounds: the explanation
+    /// extrapolates.
+    pub const STATUS_OUTSIDE_TRAINING_RANGE: u8 = 1;
+
+    /// Decodes a CDR payload, also one recorded before `status` and `status_detail` existed
+    /// (then the status is OK and the detail empty).
+    pub fn decode_cdr(bytes: &[u8]) -> Result<Explanation, crate::MsgError> {
+        match crate::cdr::decode::<Explanation>(bytes) {
+            Ok(e) => Ok(e),
+            Err(err) => match crate::cdr::decode::<ExplanationV1>(bytes) {
+                Ok(v1) => Ok(v1.into()),
+                Err(_) => Err(err),
+            },
+        }
+    }
+}
+
+/// The layout of `Explanation` before the status fields (bags recorded by earlier versions).
+#[derive(Deserialize)]
+struct ExplanationV1 {
+    header: Header,
+    episode: u32,
+    step: u32,
+    method: String,
+    model_id: String,
+    feature_names: Vec<String>,
+    feature_values: Vec<f64>,
+    feature_values_normalized: Vec<f64>,
+    shap_values: Vec<f64>,
+    base_value: f64,
+    model_output: f64,
+    policy_action: f64,
+    additivity_residual: f64,
+    background_size: u32,
+    compute_time_ms: f64,
+}
+
+impl From<ExplanationV1> for Explanation {
+    fn from(e: ExplanationV1) -> Explanation {
+        Explanation {
+            header: e.header,
+            episode: e.episode,
+            step: e.step,
+            method: e.method,
+            model_id: e.model_id,
+            feature_names: e.feature_names,
+            feature_values: e.feature_values,
+            feature_values_normalized: e.feature_values_normalized,
+            shap_values: e.shap_values,
+            base_value: e.base_value,
+            model_output: e.model_output,
+            policy_action: e.policy_action,
+            additivity_residual: e.additivity_residual,
+            background_size: e.background_size,
+            compute_time_ms: e.compute_time_ms,
+            status: Explanation::STATUS_OK,
+            status_detail: String::new(),
+        }
+    }
 }
 
 ros_msg!(Time, "builtin_interfaces/msg/Time");

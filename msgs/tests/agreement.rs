@@ -185,6 +185,8 @@ fn every_message_type_agrees_with_its_msg_file() {
         additivity_residual: 1.5e-9,
         background_size: 100,
         compute_time_ms: 12.5,
+        status: Explanation::STATUS_OUTSIDE_TRAINING_RANGE,
+        status_detail: "outside the training range: velocity = 41.2 m/s".into(),
     });
     assert_eq!(EMBEDDED.len(), 10);
 }

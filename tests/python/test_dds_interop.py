@@ -9,6 +9,7 @@ import tempfile
 import time
 
 import pytest
+from cyclonedds.builtin import BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription
 from cyclonedds.core import Qos, Policy
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
@@ -56,6 +57,10 @@ def test_cyclone_receives_live_state_and_explanations():
     dp = DomainParticipant(domain)
     states = DataReader(dp, Topic(dp, "rt/longicontrol/vehicle_state", VehicleState, qos=QOS), qos=QOS)
     expl = DataReader(dp, Topic(dp, "rt/longicontrol/explanation", Explanation, qos=QOS), qos=QOS)
+    # Discovery: every endpoint of the running demo, readers and writers.
+    pubs = DataReader(dp, BuiltinTopicDcpsPublication)
+    subs = DataReader(dp, BuiltinTopicDcpsSubscription)
+    endpoints = []
     with tempfile.TemporaryDirectory() as d:
         bg = os.path.join(d, "bg.csv")
         subprocess.run([RLSHAP, "rollout", "--preset", "paper", "--constant", "0.6", "--out", bg], check=True,
@@ -66,6 +71,9 @@ def test_cyclone_receives_live_state_and_explanations():
                                   env=env(domain), stdout=log, stderr=subprocess.STDOUT)
         try:
             got_states = take_until(states, lambda g: any(s.terminated for s in g), 90)
+            for r, kind in ((pubs, "writer"), (subs, "reader")):
+                endpoints += [(kind, e.topic_name, e.type_name) for e in r.take(N=10000)
+                              if getattr(e, "topic_name", None)]
             got_expl = take_until(expl, lambda g: len(g) >= len(got_states) - 1, 60)
             assert launch.wait(timeout=60) == 0, open(os.path.join(d, "launch.log")).read()
         finally:
@@ -81,6 +89,16 @@ def test_cyclone_receives_live_state_and_explanations():
         assert s.speeding == (s.velocity > 0 and s.reward_safe == -1.0) or s.step == 0
     last = got_states[-1]
     assert last.position >= 1000.0 and not last.truncated
+    types = {}
+    for kind, topic, ty in endpoints:
+        types.setdefault(topic, set()).add(ty)
+    assert len(types) >= 8, types
+    assert {t: tys for t, tys in types.items() if len(tys) != 1} == {}, "one type per topic"
+    assert types["rt/clock"] == {"rosgraph_msgs::msg::dds_::Clock_"}
+    clock = {kind for kind, topic, _ in endpoints if topic == "rt/clock"}
+    assert clock == {"writer", "reader"}, "sim_node writes /clock, every node's spinner reads it"
+    for topic in ("vehicle_state", "speed_limit_preview", "acceleration_command", "explanation"):
+        assert len(types[f"rt/longicontrol/{topic}"]) == 1
     assert len(got_expl) == len(got_states) - 1
     for e in got_expl:
         # the shipped actor takes the paper's 7 features

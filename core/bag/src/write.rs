@@ -436,6 +436,7 @@ mod tests {
             additivity_residual: 0.0,
             background_size: 100,
             compute_time_ms: 1.0,
+            ..Default::default()
         })
         .unwrap()
     }

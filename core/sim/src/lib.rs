@@ -19,6 +19,7 @@
 mod accel;
 mod actions;
 mod env;
+pub mod envelope;
 mod error;
 mod features;
 mod fmt;
@@ -30,6 +31,7 @@ mod track;
 pub use accel::AccelTables;
 pub use actions::parse_actions;
 pub use env::{Env, EnvConfig, RewardTerms, Step, StepInfo, VehicleState};
+pub use envelope::{Envelope, Verdict};
 pub use error::{ActionsError, TrackError};
 pub use features::{Feature, Observation, ACTOR_FEATURES, ALL_FEATURES};
 pub use fmt::py_repr;

@@ -2,7 +2,9 @@
 
 use anyhow::{anyhow, Result};
 use rlshap_msgs::{SpeedLimitPreview, VehicleState};
-use rlshap_sim::Feature;
+use rlshap_nn::model::ActorModel;
+use rlshap_sim::envelope::Envelope;
+use rlshap_sim::{AccelTables, Feature};
 
 /// Resolves a model's feature names to simulator features; an unknown name is an error.
 pub fn resolve(names: &[String]) -> Result<Vec<Feature>> {
@@ -41,4 +43,21 @@ pub fn values(
         Some((f, x)) => Err(format!("feature {} is {x}", f.name())),
         None => Ok(v),
     }
+}
+
+/// All raw values in order, finite or not (for the plausibility gate, which names the bad one).
+pub fn raw_values(features: &[Feature], s: &VehicleState, p: &SpeedLimitPreview) -> Vec<f64> {
+    features.iter().map(|&f| value(f, s, p)).collect()
+}
+
+/// The plausibility envelope of a model's inputs: the BMW i3's physics and the model's
+/// training bounds (its metadata) widened by the stated margin.
+pub fn envelope(features: &[Feature], model: &ActorModel) -> Result<Envelope> {
+    Envelope::new(
+        features,
+        &model.input_min,
+        &model.input_max,
+        &AccelTables::bmw_i3(),
+    )
+    .map_err(|e| anyhow!("the model's input bounds: {e}"))
 }

@@ -1,13 +1,205 @@
-/// Initializes `tracing` to standard error: `RUST_LOG` if set, else `info` for our crates and
-/// `warn` for the DDS stack.
+//! `tracing` for the nodes: `RUST_LOG` if set, else [`DEFAULT_FILTER`]; to standard error, in
+//! colour only on a terminal. A few messages of the DDS stack that are harmless in this suite
+//! are dropped by [`harmless_dds_message`], each for a stated reason; everything else the DDS
+//! stack says at WARN or ERROR (incompatible QoS, a type conflict, a lost peer, …) shows.
+
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
+use tracing::field::{Field, Visit};
+use tracing::{Event, Metadata};
+use tracing_subscriber::layer::{Context, Filter, SubscriberExt as _};
+use tracing_subscriber::util::SubscriberInitExt as _;
+use tracing_subscriber::Layer as _;
+
+/// Our crates at `info`, the DDS stack (RustDDS, ros2-client) at `warn`, so its real problems
+/// show.
+pub const DEFAULT_FILTER: &str = "info,rustdds=warn,ros2_client=warn";
+
+/// GUID prefixes (hex, as RustDDS prints them) of this process's own participants.
+static OWN_PARTICIPANTS: Mutex<Vec<String>> = Mutex::new(Vec::new());
+/// Whether this process's participants are all loopback-only.
+static LOOPBACK_ONLY: AtomicBool = AtomicBool::new(true);
+
+/// Participants being built: their prefix is not known yet, so "No locators" messages are held.
+static BUILDING: AtomicUsize = AtomicUsize::new(0);
+/// "No locators" messages held while a participant was being built: (reader prefix, message).
+static HELD: Mutex<Vec<(String, String)>> = Mutex::new(Vec::new());
+
+/// Call before building a participant, then [`own_participant`] with its GUID prefix.
+pub fn participant_building() {
+    BUILDING.fetch_add(1, Ordering::SeqCst);
+}
+
+/// Call when building a participant failed: held messages are logged.
+pub fn participant_build_failed() {
+    let _ = BUILDING.fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1));
+    let held = std::mem::take(&mut *HELD.lock().unwrap_or_else(PoisonError::into_inner));
+    for (_, msg) in held {
+        tracing::warn!(target: "rustdds::rtps::writer", "{msg}");
+    }
+}
+
+/// Records a participant of this process (see [`harmless_dds_message`]); messages held while
+/// it was built that are not about its own readers are logged now.
+pub fn own_participant(guid_prefix_hex: String, loopback_only: bool) {
+    if !loopback_only {
+        LOOPBACK_ONLY.store(false, Ordering::Relaxed);
+    }
+    let own = {
+        let mut own = OWN_PARTICIPANTS
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        own.push(guid_prefix_hex);
+        own.clone()
+    };
+    let _ = BUILDING.fetch_update(Ordering::SeqCst, Ordering::SeqCst, |n| n.checked_sub(1));
+    let held = std::mem::take(&mut *HELD.lock().unwrap_or_else(PoisonError::into_inner));
+    for (prefix, msg) in held {
+        if !own.contains(&prefix) {
+            tracing::warn!(target: "rustdds::rtps::writer", "{msg}");
+        }
+    }
+}
+
+/// Whether a RustDDS message is harmless here (and why):
+/// - "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID
+///   {<own prefix> …": RustDDS discovers its own participant's readers; with loopback-only
+///   networking they have only loopback locators, which its fallback route does not use, so
+///   a writer sends nothing to a reader in its own process. None of our nodes reads what it
+///   writes itself; a remote reader without locators is still reported.
+/// - "… Message size = N": RustDDS notes every datagram above 1500 bytes; UDP fragments or
+///   (loopback) carries them, nothing is lost.
+/// - "No multicast joins succeeded for group …" with loopback-only networking
+///   (`RLSHAP_LOOPBACK=1`): the loopback interface has no multicast; discovery goes to the
+///   well-known unicast ports on 127.0.0.1 instead. Without loopback-only it is reported.
+/// - "leave_multicast_group: …": leaving the discovery multicast group when a participant is
+///   dropped fails where the group was joined on another interface (loopback-only, network
+///   namespaces); the socket is closed right after, which leaves the group anyway.
+pub fn harmless_dds_message(msg: &str) -> bool {
+    if msg.starts_with("leave_multicast_group:") {
+        return true;
+    }
+    if msg.starts_with("No multicast joins succeeded for group ") {
+        return LOOPBACK_ONLY.load(Ordering::Relaxed);
+    }
+    if let Some((_, n)) = msg.split_once("Message size = ") {
+        return (msg.starts_with("send_to") || msg.starts_with("try_send_to"))
+            && !n.is_empty()
+            && n.bytes().all(|b| b.is_ascii_digit());
+    }
+    if let Some(rest) = msg.strip_prefix(
+        "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {",
+    ) {
+        let prefix: String = rest.chars().take_while(char::is_ascii_hexdigit).collect();
+        let own = OWN_PARTICIPANTS
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        if own.contains(&prefix) {
+            return true;
+        }
+        if BUILDING.load(Ordering::SeqCst) > 0 {
+            // Perhaps the participant being built: decided once its prefix is known.
+            HELD.lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .push((prefix, msg.to_string()));
+            return true;
+        }
+        return false;
+    }
+    false
+}
+
+/// Drops the harmless DDS messages.
+struct DdsNoise;
+
+/// An event's message, and the target of a `log` record (RustDDS logs through `log`; such
+/// events arrive with the target `log` and the real one in the field `log.target`).
+#[derive(Default)]
+struct Message {
+    text: String,
+    log_target: String,
+}
+
+impl Visit for Message {
+    fn record_debug(&mut self, field: &Field, value: &dyn std::fmt::Debug) {
+        match field.name() {
+            "message" => self.text = format!("{value:?}"),
+            "log.target" => self.log_target = format!("{value:?}"),
+            _ => {}
+        }
+    }
+    fn record_str(&mut self, field: &Field, value: &str) {
+        match field.name() {
+            "message" => self.text = value.to_string(),
+            "log.target" => self.log_target = value.to_string(),
+            _ => {}
+        }
+    }
+}
+
+impl<S> Filter<S> for DdsNoise {
+    fn enabled(&self, _meta: &Metadata<'_>, _cx: &Context<'_, S>) -> bool {
+        true
+    }
+
+    fn event_enabled(&self, event: &Event<'_>, _cx: &Context<'_, S>) -> bool {
+        let target = event.metadata().target();
+        if !(target == "log" || target.starts_with("rustdds")) {
+            return true;
+        }
+        let mut m = Message::default();
+        event.record(&mut m);
+        let from_rustdds = target.starts_with("rustdds") || m.log_target.starts_with("rustdds");
+        !(from_rustdds && harmless_dds_message(&m.text))
+    }
+}
+
+/// Whether to colour log output: standard error is a terminal and `NO_COLOR` is not set.
+pub fn colour() -> bool {
+    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
+}
+
+/// Initializes `tracing` to standard error.
 pub fn init(node: &str) {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        tracing_subscriber::EnvFilter::new("info,rustdds=error,ros2_client=warn")
-    });
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_FILTER));
+    let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
+        .with_ansi(colour())
         .with_target(false)
+        .with_filter(DdsNoise);
+    let _ = tracing_subscriber::registry()
+        .with(filter)
+        .with(fmt)
         .try_init();
     tracing::debug!(node, "logging initialized");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_the_stated_messages_are_harmless() {
+        own_participant("0112aabb".into(), true);
+        for m in [
+            "leave_multicast_group: Os { code: 19, kind: Uncategorized, message: \"No such device\" }",
+            "send_to_locator: Message size = 3824",
+            "try_send_to_locator: Message size = 1744",
+            "No multicast joins succeeded for group 239.255.0.1; multicast locator will not be advertised.",
+            "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {0112aabb99 EntityId::SEDP_BUILTIN_TOPIC_READER}, …",
+        ] {
+            assert!(harmless_dds_message(m), "{m}");
+        }
+        for m in [
+            "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {0112ccdd99 EntityId::SEDP_BUILTIN_TOPIC_READER}, …",
+            "update_writer_proxy - QoS mismatch Reliability",
+            "Inconsistent topic update from GUID {…}: type was: \"a\" new type: \"b\"",
+            "send_to_locator: Message size = 3824 and more",
+            "Cannot remove Writer GUID {…} : TrySendError::Disconnected(..)",
+        ] {
+            assert!(!harmless_dds_message(m), "{m}");
+        }
+    }
 }

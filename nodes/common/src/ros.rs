@@ -50,9 +50,14 @@ impl RosNode {
         if loopback {
             builder = builder.with_only_networks([Ipv4Addr::LOCALHOST]);
         }
-        let dp = builder
-            .build()
-            .with_context(|| format!("creating a DDS participant on domain {domain}"))?;
+        crate::logging::participant_building();
+        let built = builder.build();
+        if built.is_err() {
+            crate::logging::participant_build_failed();
+        }
+        let dp = built.with_context(|| format!("creating a DDS participant on domain {domain}"))?;
+        let prefix = format!("{:?}", rustdds::RTPSEntity::guid(&dp).prefix);
+        crate::logging::own_participant(prefix, loopback);
         let ctx = Context::from_domain_participant(dp).context("creating the ROS 2 context")?;
         let ctx2 = ctx.clone();
         let node_name =
@@ -127,15 +132,32 @@ impl RosNode {
         s.inner.get_publisher_count(&self.node)
     }
 
-    /// Logs to `/rosout` (and to tracing).
+    /// Logs to `/rosout` (and to tracing) with the caller's file and line; prefer
+    /// [`ros_log!`](crate::ros_log), which also names the caller's function.
+    #[track_caller]
     pub fn log(&self, level: LogLevel, msg: &str) {
+        let at = std::panic::Location::caller();
+        self.log_at(level, msg, at.file(), "", at.line());
+    }
+
+    /// Logs to `/rosout` (and to tracing), naming the source `file`, `function` and `line`.
+    pub fn log_at(&self, level: LogLevel, msg: &str, file: &str, function: &str, line: u32) {
         match level {
             LogLevel::Error | LogLevel::Fatal => tracing::error!("{msg}"),
             LogLevel::Warn => tracing::warn!("{msg}"),
             LogLevel::Debug => tracing::debug!("{msg}"),
             _ => tracing::info!("{msg}"),
         }
-        ros2_client::rosout!(self.node, level, "{}", msg);
+        ros2_client::rosout::RosoutRaw::rosout_raw(
+            &self.node,
+            ros2_client::builtin_interfaces::Time::now(),
+            level,
+            ros2_client::rosout::RosoutRaw::base_name(&self.node),
+            msg,
+            file,
+            function,
+            line,
+        );
     }
 
     /// Waits until `ready()` holds, checking every 10 ms; false on timeout or shutdown.
@@ -154,6 +176,39 @@ impl RosNode {
         }
         ready(self)
     }
+}
+
+/// The path of the function this expands in (closures left out), e.g.
+/// `rlshap_policy_node::run`.
+#[macro_export]
+macro_rules! function_name {
+    () => {{
+        fn here() {}
+        fn name_of<T>(_: T) -> &'static str {
+            ::std::any::type_name::<T>()
+        }
+        let mut name = name_of(here);
+        name = name.strip_suffix("::here").unwrap_or(name);
+        while let Some(outer) = name.strip_suffix("::{{closure}}") {
+            name = outer;
+        }
+        name
+    }};
+}
+
+/// Logs to `/rosout` and tracing like `format!`, naming the caller's file, function and line:
+/// `ros_log!(ros, LogLevel::Warn, "{n} samples late")`.
+#[macro_export]
+macro_rules! ros_log {
+    ($ros:expr, $level:expr, $($arg:tt)+) => {
+        $ros.log_at(
+            $level,
+            &::std::format!($($arg)+),
+            ::std::file!(),
+            $crate::function_name!(),
+            ::std::line!(),
+        )
+    };
 }
 
 /// A typed subscription that counts undecodable samples instead of failing.

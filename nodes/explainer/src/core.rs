@@ -1,5 +1,7 @@
-//! The explainer without DDS: joins state, preview and command of a step, explains the
-//! actor's action at that state, and builds the message.
+//! The explainer without DDS: joins state, preview and command of a step, checks the state
+//! against the plausibility envelope, explains the actor's action at that state, and builds
+//! the message. Implausible states are not explained; plausible ones outside the training range
+//! are, with the explanation's status saying so. State jumps are accepted and counted.
 
 use rlshap_msgs::{
     AccelerationCommand, Explanation as ExplanationMsg, SpeedLimitPreview, VehicleState,
@@ -7,6 +9,7 @@ use rlshap_msgs::{
 use rlshap_nn::model::ActorModel;
 use rlshap_node::{features, Joiner, StepKey};
 use rlshap_shap::Explainer;
+use rlshap_sim::envelope::{Continuity, Envelope, StepTracker, Verdict};
 use rlshap_sim::Feature;
 use std::time::Instant;
 
@@ -30,19 +33,30 @@ pub struct Job {
     pub command: AccelerationCommand,
     /// Raw feature values in the model's order.
     pub raw: Vec<f64>,
+    /// The explanation's status ([`ExplanationMsg::STATUS_OK`], …) and why.
+    pub status: u8,
+    pub status_detail: String,
     pub ready_at: Instant,
 }
 
 pub struct Joined {
     features: Vec<Feature>,
     joiner: Joiner<Parts>,
+    envelope: Envelope,
+    tracker: StepTracker,
+    jump: Option<String>,
 }
 
 impl Joined {
     pub fn new(model: &ActorModel, capacity: usize) -> anyhow::Result<Joined> {
+        let features = features::resolve(&model.feature_names)?;
+        let envelope = features::envelope(&features, model)?;
         Ok(Joined {
-            features: features::resolve(&model.feature_names)?,
+            features,
             joiner: Joiner::new(capacity),
+            envelope,
+            tracker: StepTracker::default(),
+            jump: None,
         })
     }
 
@@ -51,9 +65,34 @@ impl Joined {
         self.joiner.evicted()
     }
 
+    /// State jumps seen so far (accepted: restarts happen).
+    pub fn jumps(&self) -> u64 {
+        self.tracker.jumps
+    }
+
+    /// The latest jump since the last call, described.
+    pub fn take_jump(&mut self) -> Option<String> {
+        self.jump.take()
+    }
+
     /// Offers a message; a complete step gives a job, or an error when its state is not
-    /// explainable (non-finite features).
+    /// explainable (outside the plausibility envelope, or a non-finite or out-of-range command).
     pub fn offer(&mut self, input: Input) -> Option<Result<Job, String>> {
+        if let Input::State(s) = &input {
+            let last = self.tracker.last();
+            if self.tracker.observe(s.episode, s.step) == Continuity::Jump {
+                let (e, k) = last.unwrap_or_default();
+                self.jump = Some(format!(
+                    "the state jumped from episode {e} step {k} to episode {} step {} \
+                     (accepted; {} jumps so far)",
+                    s.episode, s.step, self.tracker.jumps
+                ));
+                // A restart begins again at earlier steps: explain them again.
+                if (s.episode, s.step) < (e, k) {
+                    self.joiner.reset();
+                }
+            }
+        }
         let key = match &input {
             Input::State(s) => StepKey {
                 episode: s.episode,
@@ -78,14 +117,34 @@ impl Joined {
             |p| p.state.is_some() && p.preview.is_some() && p.command.is_some(),
         )?;
         let (state, preview, command) = (p.state?, p.preview?, p.command?);
-        Some(match features::values(&self.features, &state, &preview) {
-            Ok(raw) => Ok(Job {
+        let at = format!("episode {} step {}", state.episode, state.step);
+        let a = command.action;
+        if !(a.is_finite() && (-1.0..=1.0).contains(&a)) {
+            return Some(Err(format!(
+                "{at} not explained: the command's action {a} is not in [-1, 1]"
+            )));
+        }
+        let raw = features::raw_values(&self.features, &state, &preview);
+        let verdict = self.envelope.check(&raw, preview.horizon);
+        let detail = verdict.describe().unwrap_or_default();
+        Some(match verdict {
+            Verdict::Implausible(_) => Err(format!("{at} not explained: {detail}")),
+            Verdict::Nominal => Ok(Job {
                 state,
                 command,
                 raw,
+                status: ExplanationMsg::STATUS_OK,
+                status_detail: String::new(),
                 ready_at: Instant::now(),
             }),
-            Err(why) => Err(format!("step {} not explained: {why}", state.step)),
+            Verdict::OutsideTraining(_) => Ok(Job {
+                state,
+                command,
+                raw,
+                status: ExplanationMsg::STATUS_OUTSIDE_TRAINING_RANGE,
+                status_detail: detail,
+                ready_at: Instant::now(),
+            }),
         })
     }
 }
@@ -122,6 +181,8 @@ pub fn explain(
         additivity_residual: e.residual(),
         background_size: background_size as u32,
         compute_time_ms: ms,
+        status: job.status,
+        status_detail: job.status_detail.clone(),
     })
 }
 
@@ -202,6 +263,37 @@ mod tests {
         let mut bad = inputs(4, f64::NAN).into_iter();
         let r = bad.find_map(|i| j.offer(i)).unwrap();
         assert!(r.unwrap_err().contains("velocity"));
+        // Impossible values are refused naming the feature; a NaN command too.
+        let mut bad = inputs(5, -1e308).into_iter();
+        let r = bad.find_map(|i| j.offer(i)).unwrap().unwrap_err();
+        assert!(r.contains("implausible input: velocity = -1"), "{r}");
+        let mut nan_cmd = inputs(6, 10.0);
+        if let Input::Command(c) = &mut nan_cmd[0] {
+            c.action = f64::NAN;
+        }
+        let r = nan_cmd.into_iter().find_map(|i| j.offer(i)).unwrap();
+        assert!(r.unwrap_err().contains("action NaN"));
+        // Outside the training range: explained, and the message says so.
+        let job = inputs(7, 41.2)
+            .into_iter()
+            .find_map(|i| j.offer(i))
+            .unwrap()
+            .unwrap();
+        let m = explain(ex.as_ref(), &model, "exact", "id", bg.len(), &job).unwrap();
+        assert_eq!(m.status, ExplanationMsg::STATUS_OUTSIDE_TRAINING_RANGE);
+        assert_eq!(
+            m.status_detail,
+            "outside the training range: velocity = 41.2 m/s"
+        );
+        assert!(m.shap_values.iter().all(|x| x.is_finite()));
+        assert_eq!(j.jumps(), 0);
+        // A restart at step 0 is a jump, accepted: step 0 is explained again.
+        let mut restart = inputs(0, 10.0);
+        restart.rotate_left(1); // the state first
+        let again = restart.into_iter().find_map(|i| j.offer(i));
+        assert!(again.is_some_and(|r| r.is_ok()));
+        assert_eq!(j.jumps(), 1);
+        assert!(j.take_jump().unwrap().contains("to episode 0 step 0"));
         std::fs::remove_dir_all(dir).ok();
     }
 }

@@ -15,6 +15,7 @@ use rlshap_msgs::{
 use rlshap_node::diag::Diag;
 use rlshap_node::explain::{background, build, Method, Precision};
 use rlshap_node::qos::diagnostics_profile;
+use rlshap_node::ros_log;
 use rlshap_node::shutdown::Shutdown;
 use rlshap_node::{NodeArgs, RosNode, WaitSet};
 use ros2_client::ros2::LogLevel;
@@ -87,15 +88,14 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     ws.add(&mut states, 0)?;
     ws.add(&mut previews, 1)?;
     ws.add(&mut commands, 2)?;
-    ros.log(
+    ros_log!(
+        ros,
         LogLevel::Info,
-        &format!(
-            "explaining {} with {} ({:?}) against {} background states",
-            model_id,
-            args.method.name(),
-            args.precision,
-            bg.len()
-        ),
+        "explaining {} with {} ({:?}) against {} background states",
+        model_id,
+        args.method.name(),
+        args.precision,
+        bg.len()
     );
 
     // The worker owns the explainer and the publisher.
@@ -137,79 +137,147 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             })?
     };
 
-    let (mut dropped, mut invalid, mut queued) = (0u64, 0u64, 0u64);
+    let (mut dropped, mut invalid, mut queued, mut outside) = (0u64, 0u64, 0u64, 0u64);
+    let mut invalid_reported = 0u64;
     let mut last_diag = Instant::now();
     let mut last_stamp = Time::default();
+    // A report: the counters, and `note` (level, message) for one refused or noted step.
+    let report = |counts: [u64; 5],
+                  jumps: u64,
+                  unjoined: u64,
+                  undecodable: u64,
+                  note: Option<(u8, &str)>,
+                  stamp: Time| {
+        let [dropped, invalid, backlog, outside, new_invalid] = counts;
+        let mut d = Diag::new("explainer_node")
+            .value("method", args.method.name())
+            .value("explained", published.load(Ordering::Relaxed))
+            .value("queued", backlog)
+            .value("dropped", dropped)
+            .value("invalid_states", invalid)
+            .value("outside_training_range", outside)
+            .value("state_jumps", jumps)
+            .value("unjoined_steps", unjoined)
+            .value("undecodable_samples", undecodable);
+        if dropped > 0 {
+            d = d.level(
+                DiagnosticStatus::WARN,
+                format!("{dropped} steps dropped: the explainer is slower than the control loop"),
+            );
+        }
+        if undecodable > 0 {
+            d = d.level(DiagnosticStatus::WARN, "undecodable samples received");
+        }
+        if new_invalid > 0 {
+            d = d.level(
+                DiagnosticStatus::ERROR,
+                format!("{new_invalid} states not explained in the last second"),
+            );
+        }
+        if let Some((level, msg)) = note {
+            d = d.level(level, msg);
+        }
+        if let Err(e) = diag.publish(d.build(stamp)) {
+            tracing::warn!("diagnostics publish failed: {e:?}");
+        }
+    };
     while !shutdown.requested() {
         ws.wait(Duration::from_millis(50));
-        let mut inputs: Vec<Input> = previews
+        // States first: a restarted run (a jump back) resets the joiner before its step's
+        // preview and command arrive.
+        let mut inputs: Vec<Input> = states
             .drain()
             .into_iter()
-            .map(|(p, _)| Input::Preview(p))
+            .map(|(s, _)| Input::State(s))
             .collect();
-        inputs.extend(states.drain().into_iter().map(|(s, _)| Input::State(s)));
+        inputs.extend(previews.drain().into_iter().map(|(p, _)| Input::Preview(p)));
         inputs.extend(commands.drain().into_iter().map(|(c, _)| Input::Command(c)));
+        let undecodable = states.errors + previews.errors + commands.errors;
+        let backlog = |queued: u64| {
+            queued
+                .saturating_sub(published.load(Ordering::Relaxed) + failed.load(Ordering::Relaxed))
+        };
         for input in inputs {
-            match joined.offer(input) {
-                None => {}
+            let (level, note, stamp) = match joined.offer(input) {
+                None => continue,
                 Some(Err(why)) => {
                     invalid += 1;
-                    ros.log(LogLevel::Error, &why);
+                    ros_log!(ros, LogLevel::Error, "{}", why);
+                    (DiagnosticStatus::ERROR, why, last_stamp)
                 }
                 Some(Ok(job)) => {
                     last_stamp = job.state.header.stamp;
+                    let note = (!job.status_detail.is_empty()).then(|| {
+                        format!(
+                            "episode {} step {}: {}",
+                            job.state.episode, job.state.step, job.status_detail
+                        )
+                    });
                     match tx.try_send(job) {
                         Ok(()) => queued += 1,
                         Err(TrySendError::Full(_)) => dropped += 1,
                         Err(TrySendError::Disconnected(_)) => {
-                            ros.log(LogLevel::Error, "the explanation worker stopped");
+                            ros_log!(ros, LogLevel::Error, "the explanation worker stopped");
                             shutdown.request();
                         }
                     }
+                    let Some(note) = note else { continue };
+                    outside += 1;
+                    ros_log!(ros, LogLevel::Warn, "{}", note);
+                    (DiagnosticStatus::WARN, note, last_stamp)
                 }
-            }
+            };
+            let counts = [dropped, invalid, backlog(queued), outside, 0];
+            report(
+                counts,
+                joined.jumps(),
+                joined.evicted(),
+                undecodable,
+                Some((level, &note)),
+                stamp,
+            );
+        }
+        if let Some(j) = joined.take_jump() {
+            ros_log!(ros, LogLevel::Warn, "{}", j);
+            let counts = [dropped, invalid, backlog(queued), outside, 0];
+            let note = Some((DiagnosticStatus::WARN, j.as_str()));
+            report(
+                counts,
+                joined.jumps(),
+                joined.evicted(),
+                undecodable,
+                note,
+                last_stamp,
+            );
         }
         if last_diag.elapsed() >= Duration::from_secs(1) {
-            let backlog = queued
-                .saturating_sub(published.load(Ordering::Relaxed) + failed.load(Ordering::Relaxed));
-            let undecodable = states.errors + previews.errors + commands.errors;
-            let mut d = Diag::new("explainer_node")
-                .value("method", args.method.name())
-                .value("explained", published.load(Ordering::Relaxed))
-                .value("queued", backlog)
-                .value("dropped", dropped)
-                .value("invalid_states", invalid)
-                .value("unjoined_steps", joined.evicted())
-                .value("undecodable_samples", undecodable);
-            if dropped > 0 {
-                d = d.level(
-                    DiagnosticStatus::WARN,
-                    format!(
-                        "{dropped} steps dropped: the explainer is slower than the control loop"
-                    ),
-                );
-            }
-            if invalid > 0 {
-                d = d.level(
-                    DiagnosticStatus::ERROR,
-                    format!("{invalid} states with non-finite features"),
-                );
-            }
-            if let Err(e) = diag.publish(d.build(last_stamp)) {
-                tracing::warn!("diagnostics publish failed: {e:?}");
-            }
+            let counts = [
+                dropped,
+                invalid,
+                backlog(queued),
+                outside,
+                invalid - invalid_reported,
+            ];
+            invalid_reported = invalid;
+            report(
+                counts,
+                joined.jumps(),
+                joined.evicted(),
+                undecodable,
+                None,
+                last_stamp,
+            );
             last_diag = Instant::now();
         }
     }
     drop(tx);
     let _ = worker.join();
-    ros.log(
+    ros_log!(
+        ros,
         LogLevel::Info,
-        &format!(
-            "stopping: {} explained, {dropped} dropped, {invalid} invalid, {} failed",
-            published.load(Ordering::Relaxed),
-            failed.load(Ordering::Relaxed)
-        ),
+        "stopping: {} explained, {dropped} dropped, {invalid} invalid, {} failed",
+        published.load(Ordering::Relaxed),
+        failed.load(Ordering::Relaxed)
     );
     Ok(())
 }

@@ -1,10 +1,13 @@
-//! The policy without DDS: pairs a state with its preview, runs the actor, and never returns a
-//! non-finite command.
+//! The policy without DDS: pairs a state with its preview, checks it against the plausibility
+//! envelope, runs the actor, and never returns a non-finite command. An implausible state gets
+//! the fallback command; a plausible one outside the training range gets the actor's command
+//! and a warning; state jumps (another episode, a far step) are accepted and counted.
 
 use anyhow::{bail, Result};
 use rlshap_msgs::{AccelerationCommand, SpeedLimitPreview, VehicleState};
 use rlshap_nn::model::ActorModel;
 use rlshap_node::{features, Joiner, StepKey};
+use rlshap_sim::envelope::{Continuity, Envelope, StepTracker, Verdict};
 use rlshap_sim::Feature;
 
 #[derive(Default)]
@@ -17,7 +20,10 @@ struct Parts {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decision {
     pub command: AccelerationCommand,
+    /// Why the command is the fallback (an error).
     pub problem: Option<String>,
+    /// What to note about a normal command, e.g. "outside the training range: velocity = 41.2 m/s".
+    pub warning: Option<String>,
 }
 
 pub struct PolicyCore {
@@ -26,8 +32,16 @@ pub struct PolicyCore {
     model_id: String,
     fallback: f64,
     joiner: Joiner<Parts>,
+    envelope: Envelope,
+    tracker: StepTracker,
+    /// The latest jump not yet reported.
+    jump: Option<String>,
     pub fallbacks: u64,
     pub commands: u64,
+    /// Commands for states outside the plausibility envelope (also counted in `fallbacks`).
+    pub implausible: u64,
+    /// Commands for plausible states outside the training range.
+    pub outside_training: u64,
 }
 
 pub enum Input {
@@ -42,6 +56,7 @@ impl PolicyCore {
             bail!("the fallback action {fallback} must be a finite number in [-1, 1]");
         }
         let features = features::resolve(&model.feature_names)?;
+        let envelope = features::envelope(&features, &model)?;
         let model_id = model.model_id();
         Ok(PolicyCore {
             model,
@@ -49,9 +64,29 @@ impl PolicyCore {
             model_id,
             fallback,
             joiner: Joiner::without_dedup(64),
+            envelope,
+            tracker: StepTracker::default(),
+            jump: None,
             fallbacks: 0,
             commands: 0,
+            implausible: 0,
+            outside_training: 0,
         })
+    }
+
+    /// State jumps seen so far (accepted: restarts happen).
+    pub fn jumps(&self) -> u64 {
+        self.tracker.jumps
+    }
+
+    /// Incomplete steps dropped (a state or preview whose partner never came).
+    pub fn unjoined(&self) -> u64 {
+        self.joiner.evicted()
+    }
+
+    /// The latest jump since the last call, described.
+    pub fn take_jump(&mut self) -> Option<String> {
+        self.jump.take()
     }
 
     pub fn model_id(&self) -> &str {
@@ -61,6 +96,17 @@ impl PolicyCore {
     /// Offers a message; returns the command once the state and its preview are both in.
     /// Terminal states get no command.
     pub fn offer(&mut self, input: Input) -> Option<Decision> {
+        if let Input::State(s) = &input {
+            let last = self.tracker.last();
+            if self.tracker.observe(s.episode, s.step) == Continuity::Jump {
+                let (e, k) = last.unwrap_or_default();
+                self.jump = Some(format!(
+                    "the state jumped from episode {e} step {k} to episode {} step {} \
+                     (accepted; {} jumps so far)",
+                    s.episode, s.step, self.tracker.jumps
+                ));
+            }
+        }
         let (key, parts) = match input {
             Input::State(s) => (
                 StepKey {
@@ -104,19 +150,37 @@ impl PolicyCore {
 
     /// The command for one state.
     pub fn decide(&mut self, state: &VehicleState, preview: &SpeedLimitPreview) -> Decision {
-        let (action, problem) = match features::values(&self.features, state, preview) {
-            Err(why) => (
-                self.fallback,
-                Some(format!("invalid input at step {}: {why}", state.step)),
-            ),
-            Ok(raw) => {
+        let raw = features::raw_values(&self.features, state, preview);
+        let verdict = self.envelope.check(&raw, preview.horizon);
+        let mut warning = None;
+        let (action, problem) = match &verdict {
+            Verdict::Implausible(_) => {
+                self.implausible += 1;
+                (
+                    self.fallback,
+                    verdict
+                        .describe()
+                        .map(|why| format!("episode {} step {}: {why}", state.episode, state.step)),
+                )
+            }
+            Verdict::Nominal | Verdict::OutsideTraining(_) => {
                 let a = self.model.act(&raw);
                 if a.is_finite() {
+                    if let Some(why) = verdict.describe() {
+                        self.outside_training += 1;
+                        warning = Some(format!(
+                            "episode {} step {}: {why}",
+                            state.episode, state.step
+                        ));
+                    }
                     (a.clamp(-1.0, 1.0), None)
                 } else {
                     (
                         self.fallback,
-                        Some(format!("the actor gave {a} at step {}", state.step)),
+                        Some(format!(
+                            "the actor gave {a} at episode {} step {}",
+                            state.episode, state.step
+                        )),
                     )
                 }
             }
@@ -135,6 +199,7 @@ impl PolicyCore {
                 fallback: problem.is_some(),
             },
             problem,
+            warning,
         }
     }
 }
@@ -200,10 +265,80 @@ mod tests {
         p.future_distance_1 = f64::NAN;
         assert!(c.decide(&s, &p).command.fallback);
         assert_eq!(c.fallbacks, 4);
-        // Extreme but finite inputs still give a finite action in [-1, 1].
+        // Extreme but finite inputs are implausible: the fallback, naming the feature.
         let (s, p) = msgs(3, 1e300);
-        let a = c.decide(&s, &p).command.action;
-        assert!(a.is_finite() && (-1.0..=1.0).contains(&a));
+        let d = c.decide(&s, &p);
+        assert_eq!(d.command.action, 0.0);
+        assert!(d.command.fallback);
+        assert!(d.problem.unwrap().contains("velocity = 1e300"));
+    }
+
+    #[test]
+    fn the_issue_s_impossible_state_gets_the_fallback() {
+        let mut c = core();
+        let (mut s, mut p) = msgs(4, -1e308);
+        s.prev_acceleration = 1e308;
+        p.current_limit = -5.0;
+        p.future_limit_1 = 1e300;
+        p.future_distance_1 = -150.0;
+        let d = c.decide(&s, &p);
+        assert!(d.command.fallback && d.command.action == 0.0);
+        let why = d.problem.unwrap();
+        assert!(why.contains("implausible input: velocity = -1"), "{why}");
+        for (field, x) in [
+            ("prev_acceleration", 1e308),
+            ("current_limit", -5.0),
+            ("future_limit_1", 1e300),
+            ("future_distance_1", -150.0),
+        ] {
+            let (mut s, mut p) = msgs(5, 10.0);
+            match field {
+                "prev_acceleration" => s.prev_acceleration = x,
+                "current_limit" => p.current_limit = x,
+                "future_limit_1" => p.future_limit_1 = x,
+                _ => p.future_distance_1 = x,
+            }
+            let d = c.decide(&s, &p);
+            assert!(d.command.fallback, "{field}");
+            assert!(d.problem.is_some_and(|w| w.contains(&format!("= {x}"))));
+        }
+        assert_eq!((c.implausible, c.fallbacks), (5, 5));
+    }
+
+    #[test]
+    fn outside_training_is_acted_on_with_a_warning() {
+        let mut c = core();
+        let (s, p) = msgs(6, 41.2);
+        let d = c.decide(&s, &p);
+        assert!(!d.command.fallback && d.problem.is_none());
+        assert!((-1.0..=1.0).contains(&d.command.action));
+        assert_eq!(
+            d.warning.as_deref(),
+            Some("episode 0 step 6: outside the training range: velocity = 41.2 m/s")
+        );
+        // Standing still as negative zero or a subnormal: ordinary.
+        for v in [-0.0, 5e-324] {
+            let (s, p) = msgs(7, v);
+            let d = c.decide(&s, &p);
+            assert!(!d.command.fallback && d.warning.is_none(), "{v}");
+        }
+        assert_eq!(c.outside_training, 1);
+    }
+
+    #[test]
+    fn jumps_are_accepted_and_counted() {
+        let mut c = core();
+        for step in [0, 1, 1, 2, 9, 3] {
+            let (s, p) = msgs(step, 5.0);
+            c.offer(Input::Preview(p));
+            assert!(c.offer(Input::State(s)).is_some(), "step {step}");
+        }
+        assert_eq!(c.jumps(), 2);
+        assert!(c
+            .take_jump()
+            .unwrap()
+            .contains("from episode 0 step 9 to episode 0 step 3"));
+        assert!(c.take_jump().is_none());
     }
 
     #[test]

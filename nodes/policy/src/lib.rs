@@ -1,6 +1,8 @@
 //! `policy_node`: runs the trained actor on every vehicle state (paired with its speed-limit
-//! preview by step) and publishes the acceleration command. Invalid input gets a safe fallback
-//! command and a diagnostics error; the command is never NaN.
+//! preview by step) and publishes the acceleration command. A state outside the plausibility
+//! envelope gets a safe fallback command and a diagnostics error naming the feature; one
+//! outside the training range gets the actor's command and a diagnostics warning; the command
+//! is never NaN.
 
 pub mod core;
 
@@ -12,6 +14,7 @@ use rlshap_msgs::{
 };
 use rlshap_node::diag::Diag;
 use rlshap_node::qos::diagnostics_profile;
+use rlshap_node::ros_log;
 use rlshap_node::shutdown::Shutdown;
 use rlshap_node::{NodeArgs, RosNode, WaitSet};
 use ros2_client::ros2::LogLevel;
@@ -45,14 +48,38 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let mut ws = WaitSet::new()?;
     ws.add(&mut states, 0)?;
     ws.add(&mut previews, 1)?;
-    ros.log(
+    ros_log!(
+        ros,
         LogLevel::Info,
-        &format!("policy {} ready on {}", core.model_id(), topics.state),
+        "policy {} ready on {}",
+        core.model_id(),
+        topics.state
     );
 
+    // One diagnostics report per refused or noted command (each names its step), and one a
+    // second otherwise.
+    let report = |core: &PolicyCore, undecodable: u64, note: Option<(u8, &str)>, stamp: Time| {
+        let mut d = Diag::new("policy_node")
+            .value("model_id", core.model_id())
+            .value("commands", core.commands)
+            .value("fallbacks", core.fallbacks)
+            .value("implausible_inputs", core.implausible)
+            .value("outside_training_range", core.outside_training)
+            .value("state_jumps", core.jumps())
+            .value("unjoined_steps", core.unjoined())
+            .value("undecodable_samples", undecodable);
+        if undecodable > 0 {
+            d = d.level(DiagnosticStatus::WARN, "undecodable samples received");
+        }
+        if let Some((level, msg)) = note {
+            d = d.level(level, msg);
+        }
+        if let Err(e) = diag.publish(d.build(stamp)) {
+            tracing::warn!("diagnostics publish failed: {e:?}");
+        }
+    };
     let mut last_diag = Instant::now();
     let mut last_stamp = Time::default();
-    let mut last_problem: Option<String> = None;
     while !shutdown.requested() {
         ws.wait(Duration::from_millis(50));
         let mut inputs: Vec<Input> = previews
@@ -62,44 +89,57 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .collect();
         inputs.extend(states.drain().into_iter().map(|(s, _)| Input::State(s)));
         for input in inputs {
-            if let Some(d) = core.offer(input) {
-                last_stamp = d.command.header.stamp;
-                if let Some(p) = &d.problem {
-                    ros.log(
-                        LogLevel::Error,
-                        &format!("{p}: sending the fallback action {}", args.fallback_action),
-                    );
-                    last_problem = Some(p.clone());
-                }
-                if let Err(e) = commands.publish(d.command) {
-                    tracing::warn!("command publish failed: {e:?}");
-                }
+            let Some(d) = core.offer(input) else {
+                continue;
+            };
+            last_stamp = d.command.header.stamp;
+            let stamp = d.command.header.stamp;
+            if let Err(e) = commands.publish(d.command) {
+                tracing::warn!("command publish failed: {e:?}");
+            }
+            let undecodable = states.errors + previews.errors;
+            if let Some(p) = &d.problem {
+                ros_log!(
+                    ros,
+                    LogLevel::Error,
+                    "{p}: sending the fallback action {}",
+                    args.fallback_action
+                );
+                report(
+                    &core,
+                    undecodable,
+                    Some((DiagnosticStatus::ERROR, p)),
+                    stamp,
+                );
+                last_diag = Instant::now();
+            } else if let Some(w) = &d.warning {
+                ros_log!(ros, LogLevel::Warn, "{}", w);
+                report(&core, undecodable, Some((DiagnosticStatus::WARN, w)), stamp);
+                last_diag = Instant::now();
             }
         }
-        if last_diag.elapsed() >= Duration::from_secs(1) || last_problem.is_some() {
-            let undecodable = states.errors + previews.errors;
-            let mut d = Diag::new("policy_node")
-                .value("model_id", core.model_id())
-                .value("commands", core.commands)
-                .value("fallbacks", core.fallbacks)
-                .value("undecodable_samples", undecodable);
-            if let Some(p) = last_problem.take() {
-                d = d.level(DiagnosticStatus::ERROR, p);
-            } else if undecodable > 0 {
-                d = d.level(DiagnosticStatus::WARN, "undecodable samples received");
-            }
-            if let Err(e) = diag.publish(d.build(last_stamp)) {
-                tracing::warn!("diagnostics publish failed: {e:?}");
-            }
+        let undecodable = states.errors + previews.errors;
+        if let Some(j) = core.take_jump() {
+            ros_log!(ros, LogLevel::Warn, "{}", j);
+            report(
+                &core,
+                undecodable,
+                Some((DiagnosticStatus::WARN, &j)),
+                last_stamp,
+            );
+            last_diag = Instant::now();
+        }
+        if last_diag.elapsed() >= Duration::from_secs(1) {
+            report(&core, undecodable, None, last_stamp);
             last_diag = Instant::now();
         }
     }
-    ros.log(
+    ros_log!(
+        ros,
         LogLevel::Info,
-        &format!(
-            "stopping after {} commands ({} fallbacks)",
-            core.commands, core.fallbacks
-        ),
+        "stopping after {} commands ({} fallbacks)",
+        core.commands,
+        core.fallbacks
     );
     std::thread::sleep(Duration::from_millis(200));
     Ok(())

@@ -13,6 +13,7 @@ use rlshap_msgs::{
 };
 use rlshap_node::qos::{clock_profile, diagnostics_profile, QosDurability, QosReliability};
 use rlshap_node::raw::RawSub;
+use rlshap_node::ros_log;
 use rlshap_node::shutdown::Shutdown;
 use rlshap_node::{NodeArgs, QosArgs, RosNode, Topics};
 use ros2_client::dds::rustdds::mio1;
@@ -195,9 +196,12 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     }
     let mut poll = poll;
     let mut events = mio1::Events::with_capacity(64);
-    ros.log(
+    ros_log!(
+        ros,
         LogLevel::Info,
-        &format!("recording {} topics to {}", subs.len(), dir.display()),
+        "recording {} topics to {}",
+        subs.len(),
+        dir.display()
     );
 
     let mut failure: Option<String> = None;
@@ -244,16 +248,17 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         if file_too_large.load(std::sync::atomic::Ordering::Relaxed) {
             f.push_str(" (the file size limit, RLIMIT_FSIZE, was reached)");
         }
-        ros.log(
+        ros_log!(
+            ros,
             LogLevel::Error,
-            &format!("writing failed after {count} messages: {f}"),
+            "writing failed after {count} messages: {f}"
         );
     }
     // Finalize even after a write failure: what was written stays readable.
     let finished = bag.finish();
     match (&failure, finished) {
         (None, Ok(meta)) => {
-            ros.log(LogLevel::Info, &format!("bag written: {} ({} messages, {:.1} s)", dir.display(), meta.message_count, meta.duration_ns as f64 / 1e9));
+            ros_log!(ros, LogLevel::Info, "bag written: {} ({} messages, {:.1} s)", dir.display(), meta.message_count, meta.duration_ns as f64 / 1e9);
             println!("bag: {}", dir.display());
             Ok(())
         }

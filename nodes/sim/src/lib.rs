@@ -17,6 +17,7 @@ use rlshap_msgs::{
 };
 use rlshap_node::diag::Diag;
 use rlshap_node::qos::{clock_profile, diagnostics_profile};
+use rlshap_node::ros_log;
 use rlshap_node::shutdown::Shutdown;
 use rlshap_node::{NodeArgs, RosNode, Sub, WaitSet};
 use rlshap_sim::{EnvConfig, TrackSource};
@@ -99,13 +100,15 @@ impl Args {
 }
 
 struct Io {
-    ros: RosNode,
     state: Publisher<VehicleState>,
     preview: Publisher<SpeedLimitPreview>,
     clock: Publisher<Clock>,
     diag: Publisher<DiagnosticArray>,
     commands: Sub<AccelerationCommand>,
     waitset: WaitSet,
+    /// Last: fields drop in order, and endpoints must go while their participant still runs
+    /// (else RustDDS logs "Cannot remove Writer … Disconnected").
+    ros: RosNode,
 }
 
 impl Io {
@@ -176,21 +179,18 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             && r.publishers(&io.commands) >= 1
     });
     if !matched && !shutdown.requested() {
-        io.ros.log(LogLevel::Warn, &format!(
-            "starting without all peers after {:.0} s: {} state subscribers (wanted {}), {} command publishers",
-            timeout.as_secs_f64(), io.ros.subscribers(&io.state), args.wait_subscribers, io.ros.publishers(&io.commands)
-        ));
+        ros_log!(io.ros, LogLevel::Warn, "starting without all peers after {:.0} s: {} state subscribers (wanted {}), {} command publishers",
+            timeout.as_secs_f64(), io.ros.subscribers(&io.state), args.wait_subscribers, io.ros.publishers(&io.commands));
     }
     // Let the peers' side of the match settle before the first sample.
     std::thread::sleep(Duration::from_millis(300));
-    io.ros.log(
+    ros_log!(
+        io.ros,
         LogLevel::Info,
-        &format!(
-            "driving {} episode(s) on {} in {:?} mode",
-            args.episodes,
-            source.describe(),
-            args.mode
-        ),
+        "driving {} episode(s) on {} in {:?} mode",
+        args.episodes,
+        source.describe(),
+        args.mode
     );
 
     let mut n = Counters::default();
@@ -202,7 +202,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         "done: {} episode(s), returns {:?}; commands ignored {}, invalid {}, states re-sent {}, command timeouts {}",
         core.returns().len(), core.returns(), n.ignored, n.invalid, n.resends, n.timeouts
     );
-    io.ros.log(LogLevel::Info, &summary);
+    ros_log!(io.ros, LogLevel::Info, "{}", summary);
     publish_diag(
         &io,
         &core,
@@ -253,9 +253,11 @@ fn matching_command(io: &mut Io, core: &SimCore, n: &mut Counters) -> Option<f64
         }
         if !c.action.is_finite() {
             n.invalid += 1;
-            io.ros.log(
+            ros_log!(
+                io.ros,
                 LogLevel::Warn,
-                &format!("ignoring a non-finite command for step {}", c.step),
+                "ignoring a non-finite command for step {}",
+                c.step
             );
             continue;
         }
@@ -282,7 +284,7 @@ fn lockstep(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
                     current.state.step,
                     current.state.position
                 );
-                io.ros.log(LogLevel::Info, &msg);
+                ros_log!(io.ros, LogLevel::Info, "{}", msg);
                 publish_diag(io, core, n, "episode ended");
                 if core.finished() {
                     return;
@@ -334,7 +336,7 @@ fn realtime(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
         let action = match latest {
             Some((a, at)) if at.elapsed() <= timeout => {
                 if in_timeout {
-                    io.ros.log(LogLevel::Info, "commands are back");
+                    ros_log!(io.ros, LogLevel::Info, "commands are back");
                     in_timeout = false;
                 }
                 a
@@ -342,13 +344,12 @@ fn realtime(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
             _ => {
                 n.timeouts += 1;
                 if !in_timeout {
-                    io.ros.log(
+                    ros_log!(
+                        io.ros,
                         LogLevel::Warn,
-                        &format!(
-                            "no valid command for {} ms: {:?}",
-                            timeout.as_millis(),
-                            args.timeout_action
-                        ),
+                        "no valid command for {} ms: {:?}",
+                        timeout.as_millis(),
+                        args.timeout_action
                     );
                     in_timeout = true;
                 }
@@ -358,13 +359,12 @@ fn realtime(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
         current = core.apply(action);
         io.publish(&current);
         if core.episode_over() {
-            io.ros.log(
+            ros_log!(
+                io.ros,
                 LogLevel::Info,
-                &format!(
-                    "episode {} ended at step {}",
-                    core.episode(),
-                    current.state.step
-                ),
+                "episode {} ended at step {}",
+                core.episode(),
+                current.state.step
             );
             if core.finished() {
                 return;
