@@ -9,7 +9,6 @@ import tempfile
 import time
 
 import pytest
-from cyclonedds.builtin import BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription
 from cyclonedds.core import Qos, Policy
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
@@ -18,6 +17,7 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 from conftest import RLSHAP, ROOT, TARGET
+from cyclone_discovery import Discovery
 from ros_types import (AccelerationCommand, Explanation, SpeedLimitPreview, String,
                        TruncatedVehicleState, VehicleState)
 
@@ -57,10 +57,8 @@ def test_cyclone_receives_live_state_and_explanations():
     dp = DomainParticipant(domain)
     states = DataReader(dp, Topic(dp, "rt/longicontrol/vehicle_state", VehicleState, qos=QOS), qos=QOS)
     expl = DataReader(dp, Topic(dp, "rt/longicontrol/explanation", Explanation, qos=QOS), qos=QOS)
-    # Discovery: every endpoint of the running demo, readers and writers.
-    pubs = DataReader(dp, BuiltinTopicDcpsPublication)
-    subs = DataReader(dp, BuiltinTopicDcpsSubscription)
-    endpoints = []
+    # Cyclone's discovery: every endpoint of the running demo, readers and writers.
+    discovery = Discovery(domain)
     with tempfile.TemporaryDirectory() as d:
         bg = os.path.join(d, "bg.csv")
         subprocess.run([RLSHAP, "rollout", "--preset", "paper", "--constant", "0.6", "--out", bg], check=True,
@@ -71,13 +69,12 @@ def test_cyclone_receives_live_state_and_explanations():
                                   env=env(domain), stdout=log, stderr=subprocess.STDOUT)
         try:
             got_states = take_until(states, lambda g: any(s.terminated for s in g), 90)
-            for r, kind in ((pubs, "writer"), (subs, "reader")):
-                endpoints += [(kind, e.topic_name, e.type_name) for e in r.take(N=10000)
-                              if getattr(e, "topic_name", None)]
+            endpoints = [e for e in discovery.poll() if not e[1].startswith("DCPS")]
             got_expl = take_until(expl, lambda g: len(g) >= len(got_states) - 1, 60)
             assert launch.wait(timeout=60) == 0, open(os.path.join(d, "launch.log")).read()
         finally:
             launch.kill()
+            discovery.close()
     assert got_states and got_states[-1].terminated
     steps = [s.step for s in got_states]
     assert steps == list(range(len(steps))), "every state once, in order"
@@ -90,12 +87,12 @@ def test_cyclone_receives_live_state_and_explanations():
     last = got_states[-1]
     assert last.position >= 1000.0 and not last.truncated
     types = {}
-    for kind, topic, ty in endpoints:
+    for kind, topic, ty, _ in endpoints:
         types.setdefault(topic, set()).add(ty)
     assert len(types) >= 8, types
     assert {t: tys for t, tys in types.items() if len(tys) != 1} == {}, "one type per topic"
     assert types["rt/clock"] == {"rosgraph_msgs::msg::dds_::Clock_"}
-    clock = {kind for kind, topic, _ in endpoints if topic == "rt/clock"}
+    clock = {kind for kind, topic, _, _ in endpoints if topic == "rt/clock"}
     assert clock == {"writer", "reader"}, "sim_node writes /clock, every node's spinner reads it"
     for topic in ("vehicle_state", "speed_limit_preview", "acceleration_command", "explanation"):
         assert len(types[f"rt/longicontrol/{topic}"]) == 1
