@@ -13,22 +13,23 @@ launch:
   - arg: {name: bag, default: "bags/paper_{time}", description: "bag directory to record; {time} = start time"}
   - arg: {name: compression, default: zstd, description: "bag chunk compression: none, zstd or lz4"}
   - arg: {name: subscribers, default: "3", description: "state subscribers sim_node waits for"}
+  - arg: {name: explanation_lag, default: "8", description: "lockstep: steps the explanations may lag behind; sim_node waits beyond (none lost when all stop at once)"}
   - executable:
-      cmd: recorder_node --output '$(var bag)' --compression $(var compression)
+      cmd: recorder_node --output $(var bag) --compression $(var compression)
       name: recorder_node
       output: screen
-      sigterm_timeout: "10"
+      sigterm_timeout: 15.0
   - executable:
-      cmd: policy_node --model '$(var model)'
+      cmd: policy_node --model $(var model)
       name: policy_node
       output: screen
   - executable:
-      cmd: explainer_node --method $(var method) --model '$(var model)' --background '$(var background)'
+      cmd: explainer_node --method $(var method) --model $(var model) --background $(var background)
       name: explainer_node
       output: screen
-      sigterm_timeout: "60"
+      sigterm_timeout: 60.0
   - executable:
-      cmd: sim_node --preset paper --mode $(var mode) --episodes 1 --wait-subscribers $(var subscribers)
+      cmd: sim_node --preset paper --mode $(var mode) --episodes 1 --wait-subscribers $(var subscribers) --explanation-lag $(var explanation_lag)
       name: sim_node
       output: screen
       on_exit: shutdown

@@ -20,6 +20,9 @@ pub enum Command {
     Explain(crate::commands::explain::ExplainArgs),
     /// Run a ROS 2 YAML launch file without ROS (spawn the nodes, prefix their logs, stop cleanly).
     Launch(crate::commands::launch::LaunchArgs),
+    /// Internal: the watcher `rlshap launch` starts so that no child outlives it.
+    #[command(hide = true)]
+    LaunchGuard,
     /// Inspect, check and recover rosbag2 MCAP bags.
     Bag(crate::commands::bag::BagArgs),
     /// Draw a bag's RL-SHAP figures (course, RL-SHAP diagram, single-state breakdown) and

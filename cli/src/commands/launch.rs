@@ -1,3 +1,7 @@
+//! `rlshap launch`: runs a ROS 2 YAML launch file the way Jazzy's `ros2 launch` reads it, with
+//! every child watched by a guard process (`rlshap launch-guard`, hidden) so that none outlives
+//! the launch.
+
 use crate::error::input;
 use crate::io::read;
 use anyhow::{Context, Result};
@@ -13,7 +17,8 @@ pub struct LaunchArgs {
     /// Launch arguments as `name:=value` (as `ros2 launch` takes them).
     #[arg(value_name = "NAME:=VALUE")]
     pub overrides: Vec<String>,
-    /// Print the processes the file would start, then exit.
+    /// Print the command line of every process the file would start (`NAME: COMMAND`, words
+    /// quoted for a POSIX shell), then exit.
     #[arg(long)]
     pub dry_run: bool,
 }
@@ -33,7 +38,7 @@ pub fn run(a: LaunchArgs) -> Result<()> {
         .map_err(|e| input(format!("{}: {e}", a.file.display())))?;
     if a.dry_run {
         for e in &file.executables {
-            println!("{}: {} {}", e.name, e.program, e.args.join(" "));
+            println!("{}: {}", e.name, e.command_line());
         }
         return Ok(());
     }
@@ -42,16 +47,14 @@ pub fn run(a: LaunchArgs) -> Result<()> {
         signal_hook::flag::register(sig, Arc::clone(&stop))
             .context("installing the Ctrl-C handler")?;
     }
+    let exe = std::env::current_exe().context("finding the rlshap executable")?;
     // The node executables are installed next to `rlshap`.
-    let bin_dirs = std::env::current_exe()
-        .ok()
-        .and_then(|p| p.parent().map(PathBuf::from))
-        .into_iter()
-        .collect();
+    let bin_dirs = exe.parent().map(PathBuf::from).into_iter().collect();
     let opts = rlshap_launch::RunOptions {
         bin_dirs,
         env: vec![("ROS_DISTRO".into(), "jazzy".into())],
         stop,
+        guard: Some((exe, vec!["launch-guard".into()])),
     };
     let report = rlshap_launch::run(&file, &opts)?;
     for (name, code) in &report.exits {
@@ -64,4 +67,12 @@ pub fn run(a: LaunchArgs) -> Result<()> {
         anyhow::bail!("a node failed");
     }
     Ok(())
+}
+
+/// `rlshap launch-guard`: see `rlshap_launch::guard`.
+pub fn guard() -> Result<()> {
+    match rlshap_launch::guard::main() {
+        0 => Ok(()),
+        _ => anyhow::bail!("the launch guard had to SIGKILL processes"),
+    }
 }

@@ -16,6 +16,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Explain(a) => explain::run(a),
         Command::Msgs(a) => msgs::run(a),
         Command::Launch(a) => launch::run(a),
+        Command::LaunchGuard => launch::guard(),
         Command::Bag(a) => bag::run(a),
         Command::Plot(a) => plot::run(a),
         Command::Train(a) => train::run(a),

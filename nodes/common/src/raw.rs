@@ -76,6 +76,8 @@ pub struct RawSub {
     pub type_name: String,
     reader: no_key::SimpleDataReader<Raw, RawAdapter>,
     _subscriber: rustdds::Subscriber,
+    /// Matched writers, from the reader's SubscriptionMatched statuses.
+    writers: std::collections::BTreeSet<rustdds::GUID>,
 }
 
 /// One raw sample: payload, receive time and source time (ns since the epoch).
@@ -120,6 +122,7 @@ impl RawSub {
             type_name: type_name.into(),
             reader,
             _subscriber: subscriber,
+            writers: Default::default(),
         })
     }
 
@@ -144,6 +147,27 @@ impl RawSub {
             }
         }
         out
+    }
+
+    /// Matched writers not in participant `own` (the recorder's own node), after reading the
+    /// reader's match statuses. A writer leaves when its node exits cleanly (an endpoint
+    /// dispose) or when its participant's lease runs out.
+    pub fn remote_writers(&mut self, own: &DomainParticipant) -> usize {
+        use rustdds::{DataReaderStatus, RTPSEntity, StatusEvented};
+        while let Some(st) = self.reader.try_recv_status() {
+            if let DataReaderStatus::SubscriptionMatched {
+                current, writer, ..
+            } = st
+            {
+                if current.count_change() > 0 {
+                    self.writers.insert(writer);
+                } else if current.count_change() < 0 {
+                    self.writers.remove(&writer);
+                }
+            }
+        }
+        let own = own.guid().prefix;
+        self.writers.iter().filter(|w| w.prefix != own).count()
     }
 
     pub fn register(&mut self, poll: &mio1::Poll, token: usize) -> Result<()> {

@@ -2,6 +2,11 @@
 //! explanation of the command. Explanations run on a worker thread behind a bounded queue, so
 //! the control loop is never slowed: when the queue is full, steps are dropped, counted and
 //! reported on `/diagnostics`.
+//!
+//! On SIGINT/SIGTERM it loses nothing it was sent: it keeps reading states, previews and
+//! commands until their publishers are gone (or quiet, bounded: `ros2 launch` stops every node
+//! at once, so the last command may still be on its way), then explains what is queued
+//! (`--drain-timeout-s`) and only then exits.
 
 pub mod core;
 
@@ -56,6 +61,9 @@ pub struct Args {
 }
 
 pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
+    if !(args.drain_timeout_s.is_finite() && (0.0..=3600.0).contains(&args.drain_timeout_s)) {
+        anyhow::bail!("--drain-timeout-s must be within [0, 3600] seconds");
+    }
     let topics = args.node.topics()?;
     let model = rlshap_node::model::load_arg(args.model.as_deref())?;
     let bg = background(
@@ -140,8 +148,25 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let (mut dropped, mut invalid, mut queued) = (0u64, 0u64, 0u64);
     let mut last_diag = Instant::now();
     let mut last_stamp = Time::default();
-    while !shutdown.requested() {
-        ws.wait(Duration::from_millis(50));
+    let mut stop_since: Option<Instant> = None;
+    let mut last_input = Instant::now();
+    loop {
+        if shutdown.requested() {
+            let since = *stop_since.get_or_insert_with(Instant::now);
+            let peers =
+                ros.publishers(&states) + ros.publishers(&previews) + ros.publishers(&commands);
+            if peers == 0
+                || last_input.max(since).elapsed() >= Duration::from_millis(500)
+                || since.elapsed() >= Duration::from_secs(5)
+            {
+                break;
+            }
+        }
+        ws.wait(Duration::from_millis(if stop_since.is_some() {
+            10
+        } else {
+            50
+        }));
         let mut inputs: Vec<Input> = previews
             .drain()
             .into_iter()
@@ -149,6 +174,9 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .collect();
         inputs.extend(states.drain().into_iter().map(|(s, _)| Input::State(s)));
         inputs.extend(commands.drain().into_iter().map(|(c, _)| Input::Command(c)));
+        if !inputs.is_empty() {
+            last_input = Instant::now();
+        }
         for input in inputs {
             match joined.offer(input) {
                 None => {}
@@ -164,6 +192,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
                         Err(TrySendError::Disconnected(_)) => {
                             ros.log(LogLevel::Error, "the explanation worker stopped");
                             shutdown.request();
+                            stop_since = Some(Instant::now() - Duration::from_secs(5));
                         }
                     }
                 }

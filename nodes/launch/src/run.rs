@@ -1,10 +1,13 @@
+//! Running a parsed launch file: start in order, watch, stop in reverse order.
+
 use crate::file::{Executable, LaunchFile};
 use anyhow::{Context, Result};
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 use std::io::{BufRead, BufReader, Write};
+use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -18,6 +21,10 @@ pub struct RunOptions {
     pub env: Vec<(String, String)>,
     /// Set to stop the launch (Ctrl-C).
     pub stop: Arc<AtomicBool>,
+    /// The guard command (see [`crate::guard`]), e.g. `rlshap launch-guard`. Without one the
+    /// children still get their own process group, but nothing stops them if the launcher is
+    /// killed.
+    pub guard: Option<(PathBuf, Vec<String>)>,
 }
 
 /// How each process ended.
@@ -65,21 +72,64 @@ fn signal(p: &Proc, sig: Signal) {
     }
 }
 
+struct Guard {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    pgid: i32,
+}
+
+fn start_guard(g: &(PathBuf, Vec<String>), file: &LaunchFile) -> Result<Guard> {
+    let mut child = Command::new(&g.0)
+        .args(&g.1)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .process_group(0)
+        .spawn()
+        .with_context(|| format!("starting the launch guard ({})", g.0.display()))?;
+    let pgid = i32::try_from(child.id()).context("guard pid")?;
+    let mut stdin = child.stdin.take().context("the guard's stdin")?;
+    let max = |f: fn(&Executable) -> f64| file.executables.iter().map(f).fold(0.0f64, f64::max);
+    writeln!(
+        stdin,
+        "grace {}\nkill {}",
+        max(|e| e.sigterm_timeout),
+        max(|e| e.sigkill_timeout)
+    )
+    .context("writing to the launch guard")?;
+    Ok(Guard {
+        child,
+        stdin: Some(stdin),
+        pgid,
+    })
+}
+
 /// Starts every executable in order, prefixes their output with `[name]`, and stops them all
 /// (SIGINT in reverse start order, then SIGTERM and SIGKILL after their timeouts) when one with
 /// `on_exit: shutdown` exits, when any fails, or when `stop` is set.
 pub fn run(file: &LaunchFile, opts: &RunOptions) -> Result<RunReport> {
+    let mut guard = opts
+        .guard
+        .as_ref()
+        .map(|g| start_guard(g, file))
+        .transpose()?;
     let mut procs: Vec<Proc> = Vec::new();
     let mut failed = false;
     for exe in &file.executables {
         let path = resolve(&exe.program, &opts.bin_dirs);
-        let spawned = Command::new(&path)
-            .args(&exe.args)
+        let mut cmd = Command::new(&path);
+        cmd.args(&exe.args)
             .envs(opts.env.iter().cloned())
             .envs(exe.env.iter().cloned())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
+            // Born into the guard's group (or a group of its own): the terminal's Ctrl-C goes to
+            // the launcher only, which stops the children in order.
+            .process_group(guard.as_ref().map_or(0, |g| g.pgid));
+        if let Some(d) = &exe.cwd {
+            cmd.current_dir(d);
+        }
+        let spawned = cmd
             .spawn()
             .with_context(|| format!("starting {} ({})", exe.name, path.display()));
         let mut child = match spawned {
@@ -98,11 +148,10 @@ pub fn run(file: &LaunchFile, opts: &RunOptions) -> Result<RunReport> {
             pipe_lines(exe.name.clone(), err, true);
         }
         eprintln!(
-            "[launch] started {} (pid {}): {} {}",
+            "[launch] started {} (pid {}): {}",
             exe.name,
             child.id(),
-            path.display(),
-            exe.args.join(" ")
+            exe.command_line()
         );
         procs.push(Proc {
             exe: exe.clone(),
@@ -141,33 +190,49 @@ pub fn run(file: &LaunchFile, opts: &RunOptions) -> Result<RunReport> {
     // Stop the rest in reverse start order.
     for p in procs.iter_mut().rev().filter(|p| p.status.is_none()) {
         signal(p, Signal::SIGINT);
-        let deadline = Instant::now() + Duration::from_secs_f64(p.exe.sigterm_timeout);
+        let term_at = Instant::now() + Duration::from_secs_f64(p.exe.sigterm_timeout);
+        let kill_at = term_at + Duration::from_secs_f64(p.exe.sigkill_timeout);
         let mut sent_term = false;
         loop {
             if let Ok(Some(st)) = p.child.try_wait() {
                 p.status = Some(st);
                 break;
             }
-            if Instant::now() >= deadline {
-                if !sent_term {
-                    eprintln!(
-                        "[launch] {} ignored SIGINT for {:.1} s: SIGTERM",
-                        p.exe.name, p.exe.sigterm_timeout
-                    );
-                    signal(p, Signal::SIGTERM);
-                    sent_term = true;
-                    p.forced = true;
-                } else if Instant::now() >= deadline + Duration::from_secs(3) {
-                    eprintln!("[launch] {} ignored SIGTERM: SIGKILL", p.exe.name);
-                    let _ = p.child.kill();
-                    p.status = p.child.wait().ok();
-                    break;
-                }
+            let now = Instant::now();
+            if now >= term_at && !sent_term {
+                eprintln!(
+                    "[launch] {} ignored SIGINT for {:.1} s: SIGTERM",
+                    p.exe.name, p.exe.sigterm_timeout
+                );
+                signal(p, Signal::SIGTERM);
+                sent_term = true;
+                p.forced = true;
+            } else if now >= kill_at {
+                eprintln!(
+                    "[launch] {} ignored SIGTERM for {:.1} s: SIGKILL",
+                    p.exe.name, p.exe.sigkill_timeout
+                );
+                let _ = p.child.kill();
+                p.status = p.child.wait().ok();
+                break;
             }
             std::thread::sleep(Duration::from_millis(20));
         }
         if p.forced || p.status.is_some_and(|s| !s.success()) {
             failed = true;
+        }
+    }
+    if let Some(g) = &mut guard {
+        // Every child is reaped: tell the guard, which removes what they left behind.
+        if let Some(mut stdin) = g.stdin.take() {
+            let _ = writeln!(stdin, "done");
+        }
+        let end = Instant::now() + Duration::from_secs(15);
+        while Instant::now() < end {
+            if let Ok(Some(_)) = g.child.try_wait() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
         }
     }
     let exits = procs
@@ -191,7 +256,7 @@ mod tests {
     #[test]
     fn shutdown_on_exit_stops_the_others_cleanly() {
         let f = parse(
-            "launch:\n  - executable: {cmd: sleep 30, name: long}\n  - executable: {cmd: true, name: short, on_exit: shutdown}\n",
+            "launch:\n  - executable: {cmd: sleep 30, name: long}\n  - executable: {cmd: 'true', name: short, on_exit: shutdown}\n",
             &[],
         )
         .unwrap();
@@ -215,8 +280,18 @@ mod tests {
     }
 
     #[test]
+    fn a_child_ignoring_sigint_and_sigterm_is_killed_after_its_timeouts() {
+        let f = parse("launch:\n  - executable: {cmd: sh -c 'trap \"\" INT TERM; while :; do sleep 0.1; done', name: stubborn, sigterm_timeout: 0.3, sigkill_timeout: 0.3}\n  - executable: {cmd: sleep 0.5, on_exit: shutdown}\n", &[]).unwrap();
+        let t = Instant::now();
+        let r = run(&f, &opts()).unwrap();
+        assert!(r.failed, "a forced stop is a failure");
+        assert_eq!(r.exits[0].1, None, "killed by a signal");
+        assert!(t.elapsed() < Duration::from_secs(5));
+    }
+
+    #[test]
     fn all_finishing_cleanly_is_success() {
-        let f = parse("launch:\n  - executable: {cmd: true}\n  - executable: {cmd: 'sh -c \"echo hi\"', on_exit: shutdown}\n", &[]).unwrap();
+        let f = parse("launch:\n  - executable: {cmd: 'true'}\n  - executable: {cmd: 'sh -c \"echo hi\"', on_exit: shutdown}\n", &[]).unwrap();
         let r = run(&f, &opts()).unwrap();
         assert!(!r.failed, "{r:?}");
     }

@@ -51,9 +51,13 @@ pub struct Args {
     /// Start a new MCAP file after this many seconds.
     #[arg(long)]
     pub max_bag_duration: Option<f64>,
-    /// On shutdown, keep recording until the topics are quiet this long (ms), at most 3 s.
-    #[arg(long, default_value_t = 300)]
+    /// On shutdown (SIGINT/SIGTERM), keep recording until every matched publisher of the
+    /// recorded topics is gone (its node exited), or nothing arrived for this long (ms)...
+    #[arg(long, default_value_t = 2000)]
     pub quiet_ms: u64,
+    /// ... or at most this long (seconds) after the signal.
+    #[arg(long, default_value_t = 10.0)]
+    pub stop_timeout_s: f64,
     /// History depth of the recorder's own readers (keep-last), for every topic: a deep
     /// history lets it fall behind briefly (a slow disk, a burst at many times real time)
     /// without losing samples. The QoS written into the bag stays the publishers' (`--qos-*`).
@@ -134,6 +138,9 @@ fn utc_stamp(secs: u64) -> String {
 }
 
 pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
+    if !(args.stop_timeout_s.is_finite() && (0.0..=3600.0).contains(&args.stop_timeout_s)) {
+        bail!("--stop-timeout-s must be within [0, 3600] seconds");
+    }
     let topics = args.node.topics()?;
     let known = known_topics(&topics, &args.node.qos)?;
     let selected: Vec<(TopicSpec, ros2_client::QosProfile)> = if args.topics.is_empty() {
@@ -203,14 +210,35 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let mut failure: Option<String> = None;
     let mut stop_since: Option<Instant> = None;
     let mut last_msg = Instant::now();
+    let quiet = Duration::from_millis(args.quiet_ms);
+    let bound = Duration::from_secs_f64(args.stop_timeout_s);
+    let mut final_drain = false;
     loop {
+        if final_drain {
+            break;
+        }
         if shutdown.requested() {
+            // Nothing published before the nodes exit is lost: when everything is stopped at
+            // once (`ros2 launch`, kill -INT of every node), the explainer may still be
+            // publishing. Stop when every publisher is gone, after a quiet spell (a publisher
+            // that stays), or at the bound.
             let since = *stop_since.get_or_insert_with(Instant::now);
-            // Keep what is still in flight: stop once quiet, at most 3 s after the signal.
-            if last_msg.elapsed() >= Duration::from_millis(args.quiet_ms)
-                || since.elapsed() >= Duration::from_secs(3)
-            {
-                break;
+            let writers: usize = subs.iter_mut().map(|s| s.remote_writers(&dp)).sum();
+            let quiet_for = last_msg.max(since).elapsed();
+            if writers == 0 {
+                final_drain = true;
+            } else if quiet_for >= quiet {
+                tracing::info!(
+                    "{writers} publishers still matched but quiet for {} ms: finishing",
+                    quiet.as_millis()
+                );
+                final_drain = true;
+            } else if since.elapsed() >= bound {
+                ros.log(
+                    LogLevel::Warn,
+                    &format!("{writers} publishers still matched and sending {:.1} s after the stop signal: finishing the bag now", bound.as_secs_f64()),
+                );
+                final_drain = true;
             }
         }
         let _ = poll.poll(&mut events, Some(Duration::from_millis(20)));

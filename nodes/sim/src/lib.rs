@@ -6,6 +6,14 @@
 //!   (a restarted policy node picks up where the old one stopped).
 //! - `realtime`: steps at a fixed wall-clock rate with the latest command; without a valid
 //!   command for `--command-timeout-ms` it coasts or brakes and says so.
+//!
+//! With `--explanation-lag N` (lockstep), the simulator also waits for the explanations: it
+//! applies the command of step k only when at most N earlier steps are still unexplained, and
+//! before it exits every explanation has arrived (each wait bounded by
+//! `--explanation-timeout-ms`, after which it goes on, says so and counts it). The explainer's
+//! backlog is then at most N steps at any time and empty when the episode ends, so a launch
+//! that stops every node at once (`ros2 launch`) loses no explanation; N > 0 keeps policy and
+//! explainer working in parallel.
 
 pub mod core;
 
@@ -13,7 +21,8 @@ use crate::core::{Outputs, SimCore};
 use anyhow::{bail, Result};
 use clap::{Parser, ValueEnum};
 use rlshap_msgs::{
-    AccelerationCommand, Clock, DiagnosticArray, DiagnosticStatus, SpeedLimitPreview, VehicleState,
+    AccelerationCommand, Clock, DiagnosticArray, DiagnosticStatus, Explanation, SpeedLimitPreview,
+    VehicleState,
 };
 use rlshap_node::diag::Diag;
 use rlshap_node::qos::{clock_profile, diagnostics_profile};
@@ -73,6 +82,13 @@ pub struct Args {
     /// Lockstep: re-send the current state when no command came for this long.
     #[arg(long, default_value_t = 1000)]
     pub resend_ms: u64,
+    /// Lockstep: also wait for the explanations, at most this many steps behind (0: each step
+    /// waits for the explanation of the previous one). Default: do not wait.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=4096))]
+    pub explanation_lag: Option<u32>,
+    /// Lockstep with --explanation-lag: go on without an explanation after this long (ms).
+    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..=3_600_000))]
+    pub explanation_timeout_ms: u64,
     /// Before the first state: wait for this many subscribers on the state topic.
     #[arg(long, default_value_t = 1)]
     pub wait_subscribers: usize,
@@ -105,6 +121,7 @@ struct Io {
     clock: Publisher<Clock>,
     diag: Publisher<DiagnosticArray>,
     commands: Sub<AccelerationCommand>,
+    explanations: Option<Sub<Explanation>>,
     waitset: WaitSet,
 }
 
@@ -133,12 +150,16 @@ struct Counters {
     invalid: u64,
     resends: u64,
     timeouts: u64,
+    explanations_missing: u64,
 }
 
 /// Runs the node until the last episode ends or a shutdown is requested.
 pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     if !(args.rate_hz > 0.0 && args.rate_hz.is_finite()) {
         bail!("--rate-hz must be a positive number");
+    }
+    if !(args.match_timeout_s.is_finite() && (0.0..=3600.0).contains(&args.match_timeout_s)) {
+        bail!("--match-timeout-s must be within [0, 3600] seconds");
     }
     let topics = args.node.topics()?;
     let source = args.track_source();
@@ -158,6 +179,14 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let mut commands = ros.subscription::<AccelerationCommand>(&topics.command, &qos)?;
     let mut waitset = WaitSet::new()?;
     waitset.add(&mut commands, 0)?;
+    let explanations = match (args.mode, args.explanation_lag) {
+        (Mode::Lockstep, Some(_)) => {
+            let mut e = ros.subscription::<Explanation>(&topics.explanation, &qos)?;
+            waitset.add(&mut e, 1)?;
+            Some(e)
+        }
+        _ => None,
+    };
     let mut io = Io {
         ros,
         state,
@@ -165,6 +194,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         clock,
         diag,
         commands,
+        explanations,
         waitset,
     };
 
@@ -174,6 +204,10 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         r.subscribers(&io.state) >= args.wait_subscribers
             && r.subscribers(&io.preview) >= args.wait_subscribers
             && r.publishers(&io.commands) >= 1
+            && io
+                .explanations
+                .as_ref()
+                .is_none_or(|e| r.publishers(e) >= 1)
     });
     if !matched && !shutdown.requested() {
         io.ros.log(LogLevel::Warn, &format!(
@@ -199,8 +233,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         Mode::Realtime => realtime(&mut io, &mut core, &args, &shutdown, &mut n),
     }
     let summary = format!(
-        "done: {} episode(s), returns {:?}; commands ignored {}, invalid {}, states re-sent {}, command timeouts {}",
-        core.returns().len(), core.returns(), n.ignored, n.invalid, n.resends, n.timeouts
+        "done: {} episode(s), returns {:?}; commands ignored {}, invalid {}, states re-sent {}, command timeouts {}, explanations missing {}",
+        core.returns().len(), core.returns(), n.ignored, n.invalid, n.resends, n.timeouts, n.explanations_missing
     );
     io.ros.log(LogLevel::Info, &summary);
     publish_diag(
@@ -218,7 +252,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
 }
 
 fn publish_diag(io: &Io, core: &SimCore, n: &Counters, message: &str) {
-    let level = if n.timeouts > 0 || n.invalid > 0 {
+    let level = if n.timeouts > 0 || n.invalid > 0 || n.explanations_missing > 0 {
         DiagnosticStatus::WARN
     } else {
         DiagnosticStatus::OK
@@ -231,6 +265,7 @@ fn publish_diag(io: &Io, core: &SimCore, n: &Counters, message: &str) {
         .value("commands_invalid", n.invalid)
         .value("states_resent", n.resends)
         .value("command_timeouts", n.timeouts)
+        .value("explanations_missing", n.explanations_missing)
         .build(core.stamp());
     if let Err(e) = io.diag.publish(d) {
         tracing::warn!("diagnostics publish failed: {e:?}");
@@ -264,16 +299,87 @@ fn matching_command(io: &mut Io, core: &SimCore, n: &mut Counters) -> Option<f64
     found
 }
 
+/// Lockstep with `--explanation-lag`: the steps whose command was applied and whose
+/// explanation has not arrived, oldest first, with when each began to wait.
+struct Unexplained {
+    lag: usize,
+    timeout: Duration,
+    steps: std::collections::VecDeque<((u32, u32), Instant)>,
+}
+
+impl Unexplained {
+    fn receive(&mut self, io: &mut Io) {
+        if let Some(e) = &mut io.explanations {
+            for (x, _) in e.drain() {
+                self.steps.retain(|(k, _)| *k != (x.episode, x.step));
+            }
+        }
+    }
+
+    /// Gives up on explanations waited for too long, saying so.
+    fn expire(&mut self, io: &Io, n: &mut Counters) {
+        while let Some(((ep, step), since)) = self.steps.front().copied() {
+            if since.elapsed() < self.timeout {
+                break;
+            }
+            n.explanations_missing += 1;
+            io.ros.log(
+                LogLevel::Warn,
+                &format!(
+                    "no explanation of episode {ep} step {step} after {} ms: going on without it",
+                    self.timeout.as_millis()
+                ),
+            );
+            self.steps.pop_front();
+        }
+    }
+
+    /// Waits until every explanation has arrived (or timed out), or a shutdown.
+    fn wait_all(&mut self, io: &mut Io, shutdown: &Shutdown, n: &mut Counters) {
+        while !self.steps.is_empty() && !shutdown.requested() {
+            io.waitset.wait(Duration::from_millis(20));
+            self.receive(io);
+            self.expire(io, n);
+        }
+    }
+}
+
 fn lockstep(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n: &mut Counters) {
     let resend = Duration::from_millis(args.resend_ms.max(10));
+    let mut unexplained = args
+        .explanation_lag
+        .filter(|_| io.explanations.is_some())
+        .map(|lag| Unexplained {
+            lag: lag as usize,
+            timeout: Duration::from_millis(args.explanation_timeout_ms),
+            steps: Default::default(),
+        });
     let mut current = core.outputs();
     io.publish(&current);
     let mut sent_at = Instant::now();
     let mut last_diag = Instant::now();
+    // The command for the current step, waiting for the explanations to catch up.
+    let mut ready: Option<f64> = None;
     while !shutdown.requested() {
         io.waitset.wait(Duration::from_millis(20));
-        if let Some(action) = matching_command(io, core, n) {
+        if ready.is_none() {
+            ready = matching_command(io, core, n);
+        }
+        let may_step = match &mut unexplained {
+            None => true,
+            Some(u) => {
+                u.receive(io);
+                u.expire(io, n);
+                u.steps.len() <= u.lag
+            }
+        };
+        if let (Some(action), true) = (ready, may_step) {
+            ready = None;
+            let key = core.key();
             current = core.apply(action);
+            if let Some(u) = &mut unexplained {
+                u.steps.push_back(((key.episode, key.step), Instant::now()));
+            }
             io.publish(&current);
             if core.episode_over() {
                 let msg = format!(
@@ -283,6 +389,9 @@ fn lockstep(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
                     current.state.position
                 );
                 io.ros.log(LogLevel::Info, &msg);
+                if let Some(u) = &mut unexplained {
+                    u.wait_all(io, shutdown, n);
+                }
                 publish_diag(io, core, n, "episode ended");
                 if core.finished() {
                     return;
@@ -291,7 +400,7 @@ fn lockstep(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
                 io.publish(&current);
             }
             sent_at = Instant::now();
-        } else if sent_at.elapsed() >= resend {
+        } else if ready.is_none() && sent_at.elapsed() >= resend {
             n.resends += 1;
             tracing::info!(
                 step = current.state.step,
