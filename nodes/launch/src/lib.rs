@@ -1,5 +1,5 @@
 //! ROS 2 YAML launch files without ROS: the same parsing rules as Jazzy's launch
-//! (`launch_yaml`: typed attributes, `$(var)`/`$(env)`/`$(optenv)` substitutions, command lines
+//! (`launch_yaml`: typed attributes, `$(var)`/`$(env)` substitutions, command lines
 //! split with shlex between substitutions), and a runner that starts every process in its own
 //! process group watched by a guard process, so that no child outlives the launch:
 //!

@@ -9,7 +9,7 @@
 //!   substitution), and a substitution glued to text without whitespace stays in the same
 //!   argument. An empty `$(var x)` standing alone is one empty argument.
 //!
-//! Supported substitutions: `var NAME [DEFAULT]`, `env NAME [DEFAULT]`, `optenv NAME [DEFAULT]`.
+//! Supported substitutions: `var NAME [DEFAULT]`, `env NAME [DEFAULT]` (Jazzy has no `optenv`).
 
 use std::collections::BTreeMap;
 
@@ -33,7 +33,6 @@ pub struct Subst {
 pub enum SubstKind {
     Var,
     Env,
-    OptEnv,
 }
 
 /// A syntax problem at a character offset of the parsed string.
@@ -171,11 +170,10 @@ impl P<'_> {
         let kind = match name.as_str() {
             "var" => SubstKind::Var,
             "env" => SubstKind::Env,
-            "optenv" => SubstKind::OptEnv,
             n if UNSUPPORTED.contains(&n) => {
                 return Err(syntax(
                     at,
-                    format!("substitution $({n} …) is valid for ROS 2 launch but not supported by rlshap launch (supported: var, env, optenv)"),
+                    format!("substitution $({n} …) is valid for ROS 2 launch but not supported by rlshap launch (supported: var, env)"),
                 ))
             }
             n => return Err(syntax(at, format!("unknown substitution $({n} …)"))),
@@ -315,9 +313,8 @@ pub fn eval(frags: &[Frag], cx: &Context) -> Result<String, EvalError> {
                     })?,
                     SubstKind::Env => (cx.env)(&name).or(default).ok_or_else(|| EvalError {
                         offset: s.at,
-                        message: format!("environment variable '{name}' is not set (use $(optenv {name}) or give a default)"),
+                        message: format!("environment variable '{name}' is not set (give a default: $(env {name} ''))"),
                     })?,
-                    SubstKind::OptEnv => (cx.env)(&name).or(default).unwrap_or_default(),
                 };
                 out.push_str(&v);
             }
@@ -483,9 +480,12 @@ mod tests {
         assert!(run("p \"c\\\"d\"", &v).is_err());
         assert_eq!(run("p \"c\\\\\"d\"", &v).unwrap(), ["p", "c\"d"]);
         assert_eq!(
-            run("p $(env HOME_X)/a $(optenv NOPE d)", &v).unwrap(),
-            ["p", "/h/a", "d"]
+            run("p $(env HOME_X)/a $(env NOPE d) x$(env NOPE '')y", &v).unwrap(),
+            ["p", "/h/a", "d", "xy"]
         );
+        assert!(run("p $(optenv NOPE)", &v)
+            .unwrap_err()
+            .contains("unknown substitution"));
         assert_eq!(run("p \\$(var m)", &v).unwrap(), ["p", "$(var", "m)"]);
         assert_eq!(
             run("p $(var 'm') $(var zz 'dflt x')", &v).unwrap(),
