@@ -28,7 +28,11 @@ fn every_case_gives_what_jazzys_launch_gives() {
     let env_fn = |n: &str| env.get(n).cloned();
     let cases = spec["cases"].as_array().expect("cases");
     let results = expected["results"].as_array().expect("results");
-    assert_eq!(cases.len(), results.len(), "expected.json is stale: run generate.py");
+    assert_eq!(
+        cases.len(),
+        results.len(),
+        "expected.json is stale: run generate.py"
+    );
     let mut failures = Vec::new();
     for (case, want) in cases.iter().zip(results) {
         let name = case["name"].as_str().expect("name");
@@ -56,9 +60,14 @@ fn every_case_gives_what_jazzys_launch_gives() {
             (false, false, Ok(f)) => failures.push(format!(
                 "{name}: Jazzy fails ({}) but rlshap accepts it: {:?}",
                 want["error"],
-                f.executables.iter().map(|e| e.command_line()).collect::<Vec<_>>()
+                f.executables
+                    .iter()
+                    .map(|e| e.command_line())
+                    .collect::<Vec<_>>()
             )),
-            (true, false, Err(e)) => failures.push(format!("{name}: Jazzy accepts it, rlshap says: {e}")),
+            (true, false, Err(e)) => {
+                failures.push(format!("{name}: Jazzy accepts it, rlshap says: {e}"))
+            }
             (true, false, Ok(f)) => {
                 let procs = want["processes"].as_array().expect("processes");
                 let got: Vec<(Vec<String>, BTreeMap<String, String>)> = f
@@ -66,7 +75,9 @@ fn every_case_gives_what_jazzys_launch_gives() {
                     .iter()
                     .map(|e| {
                         (
-                            std::iter::once(e.program.clone()).chain(e.args.clone()).collect(),
+                            std::iter::once(e.program.clone())
+                                .chain(e.args.clone())
+                                .collect(),
                             e.env.iter().cloned().collect(),
                         )
                     })
