@@ -758,3 +758,151 @@ fn two_lockstep_demo_runs_record_identical_payloads_per_topic() {
         .collect();
     assert_eq!(steps, (0..n as u32).collect::<Vec<_>>());
 }
+
+/// Steps per topic in a bag.
+fn steps_by_topic(bag: &Path) -> BTreeMap<String, Vec<u32>> {
+    use rlshap_msgs::cdr::decode;
+    let t = Topics::default();
+    let mut out: BTreeMap<String, Vec<u32>> = BTreeMap::new();
+    for (topic, payloads) in payloads_by_topic(bag) {
+        let steps: Vec<u32> = payloads
+            .iter()
+            .filter_map(|d| {
+                if topic == t.state {
+                    decode::<VehicleState>(d).ok().map(|m| m.step)
+                } else if topic == t.preview {
+                    decode::<SpeedLimitPreview>(d).ok().map(|m| m.step)
+                } else if topic == t.command {
+                    decode::<AccelerationCommand>(d).ok().map(|m| m.step)
+                } else if topic == t.explanation {
+                    decode::<Explanation>(d).ok().map(|m| m.step)
+                } else {
+                    None
+                }
+            })
+            .collect();
+        if !steps.is_empty() {
+            out.insert(topic, steps);
+        }
+    }
+    out
+}
+
+/// The four demo nodes started by hand (as `launch_configs/demo.launch.yaml` starts them).
+fn demo_nodes(bag: &Path, domain: u16) -> Vec<(&'static str, Proc)> {
+    let bag = bag.to_str().unwrap();
+    vec![
+        (
+            "recorder_node",
+            spawn("recorder_node", &["--output", bag], domain),
+        ),
+        ("policy_node", spawn("policy_node", &[], domain)),
+        (
+            "explainer_node",
+            spawn("explainer_node", &["--method", "exact"], domain),
+        ),
+        (
+            "sim_node",
+            spawn(
+                "sim_node",
+                &[
+                    "--preset",
+                    "paper",
+                    "--wait-subscribers",
+                    "3",
+                    "--explanation-lag",
+                    "8",
+                ],
+                domain,
+            ),
+        ),
+    ]
+}
+
+/// `kill -INT` to all of them in one call, then every one must exit 0.
+fn interrupt_all(nodes: &mut [(&'static str, Proc)]) {
+    let pids: Vec<String> = nodes
+        .iter_mut()
+        .filter_map(|(_, p)| {
+            matches!(p.child.try_wait(), Ok(None)).then(|| p.child.id().to_string())
+        })
+        .collect();
+    let st = Command::new("kill")
+        .arg("-INT")
+        .args(&pids)
+        .status()
+        .unwrap();
+    assert!(st.success(), "kill -INT {pids:?}");
+    for (name, p) in nodes.iter_mut() {
+        let status = p.wait(Duration::from_secs(60));
+        assert!(
+            status.is_some_and(|s| s.success()),
+            "{name} did not stop cleanly on SIGINT: {status:?}\n{}",
+            p.output()
+        );
+    }
+}
+
+#[test]
+fn kill_int_of_every_node_at_once_loses_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let t = Topics::default();
+
+    // 1. As `ros2 launch` stops the demo: sim_node ends the episode and exits, then every other
+    //    node gets SIGINT at the same moment. The bag holds the whole episode.
+    let bag = dir.path().join("after_episode");
+    let mut nodes = demo_nodes(&bag, 89);
+    let st = nodes[3].1.wait(Duration::from_secs(180));
+    assert!(
+        st.is_some_and(|s| s.success()),
+        "sim_node: {st:?}\n{}",
+        nodes[3].1.output()
+    );
+    interrupt_all(&mut nodes);
+    let steps = steps_by_topic(&bag);
+    let n = |topic: &str| steps.get(topic).map_or(0, Vec::len);
+    assert_eq!(
+        (n(&t.state), n(&t.preview), n(&t.command), n(&t.explanation)),
+        (750, 750, 749, 749),
+        "states, previews, commands, explanations"
+    );
+    assert_eq!(steps[&t.explanation], (0..749).collect::<Vec<u32>>());
+
+    // 2. Mid-episode: all four get SIGINT at once while the explainer has a backlog. Every
+    //    step the simulator published is in the bag, and every command recorded is explained.
+    let bag = dir.path().join("mid_episode");
+    let mut nodes = demo_nodes(&bag, 90);
+    let start = Instant::now();
+    while !nodes[3].1.output().contains("driving 1 episode") {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{}",
+            nodes[3].1.output()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_secs(3));
+    interrupt_all(&mut nodes);
+    let steps = steps_by_topic(&bag);
+    let states = &steps[&t.state];
+    let s = states.len() as u32;
+    assert!((50..749).contains(&s), "stopped mid-episode: {s} states");
+    assert_eq!(
+        states,
+        &(0..s).collect::<Vec<u32>>(),
+        "states in order, none missing"
+    );
+    assert_eq!(steps[&t.preview], *states, "a preview for every state");
+    let commands = &steps[&t.command];
+    assert!(
+        commands.len() as u32 == s || commands.len() as u32 + 1 == s,
+        "{} commands for {s} states",
+        commands.len()
+    );
+    assert_eq!(commands, &(0..commands.len() as u32).collect::<Vec<u32>>());
+    assert_eq!(
+        steps.get(&t.explanation),
+        Some(commands),
+        "every recorded command explained"
+    );
+}
