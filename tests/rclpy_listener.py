@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Prints the suite's live explanations from rclpy (needs ROS 2 Jazzy and the
 longicontrol_msgs package built from msgs/ and sourced). Run while the suite runs on the same
-ROS_DOMAIN_ID (and, for other hosts, without RLSHAP_LOOPBACK=1)."""
+ROS_DOMAIN_ID (./scripts/demo keeps discovery on this machine: run it with
+ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, or ROS_STATIC_PEERS, to listen from another host)."""
 
 import rclpy
 from rclpy.node import Node

@@ -56,7 +56,7 @@ fn spawn_under(wrapper: &[&str], name: &str, args: &[&str], domain: u16) -> Proc
     let child = cmd
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("RLSHAP_LOOPBACK", "1")
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         .env("ROS_DISTRO", "jazzy")
         .env("RUST_LOG", "info,rustdds=error,ros2_client=error")
         .stdin(Stdio::null())

@@ -65,7 +65,7 @@ fn run(dir: &Path, msgs: &[Explanation], rate: u64, secs: f64, extra: &[&str]) -
         ])
         .args(extra)
         .env("ROS_DOMAIN_ID", DOMAIN.to_string())
-        .env("RLSHAP_LOOPBACK", "1")
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         .env("ROS_DISTRO", "jazzy")
         .env("RUST_LOG", "warn,rustdds=error,ros2_client=error")
         .stdin(Stdio::null())

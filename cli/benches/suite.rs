@@ -19,7 +19,7 @@ fn spawn(bin: &str, args: &[&str], domain: u16) -> Child {
     Command::new(bin)
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("RLSHAP_LOOPBACK", "1")
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         .env("ROS_DISTRO", "jazzy")
         .env("RUST_LOG", "error")
         .stdin(Stdio::null())

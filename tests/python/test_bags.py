@@ -23,7 +23,7 @@ TOPICS = ["/longicontrol/vehicle_state", "/longicontrol/speed_limit_preview", "/
 
 
 def env(domain):
-    return dict(os.environ, ROS_DOMAIN_ID=str(domain), RLSHAP_LOOPBACK="1", ROS_DISTRO="jazzy",
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DISTRO="jazzy",
                 RUST_LOG="warn,rustdds=error,ros2_client=error")
 
 

@@ -37,7 +37,7 @@ def cyclone_localhost():
 
 
 def env(domain):
-    e = dict(os.environ, ROS_DOMAIN_ID=str(domain), RLSHAP_LOOPBACK="1", ROS_DISTRO="jazzy",
+    e = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DISTRO="jazzy",
              RUST_LOG="info,rustdds=error,ros2_client=error")
     return e
 

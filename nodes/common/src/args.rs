@@ -3,13 +3,15 @@
 use crate::qos::QosArgs;
 use crate::topics::Topics;
 
-/// Topic namespace, loopback-only DDS and QoS: flattened into each node's arguments.
+/// Topic namespace, this-machine-only discovery and QoS: flattened into each node's arguments.
 #[derive(Debug, Clone, clap::Args)]
 pub struct NodeArgs {
     /// Namespace of the suite's topics.
     #[arg(long, default_value = Topics::DEFAULT_NAMESPACE)]
     pub namespace: String,
-    /// Keep DDS traffic on 127.0.0.1.
+    /// Discover nodes on this machine only, as ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (ROS 2's
+    /// discovery variables ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_STATIC_PEERS and the deprecated
+    /// ROS_LOCALHOST_ONLY are honoured without it).
     #[arg(long)]
     pub loopback: bool,
     #[command(flatten)]

@@ -1,9 +1,10 @@
-//! Shared parts of the rlshap ROS 2 nodes: the DDS context (honouring `ROS_DOMAIN_ID`), QoS
-//! options, topic names, typed publishers/subscriptions, a poll loop, diagnostics, message
-//! joining by step, logging and shutdown.
+//! Shared parts of the rlshap ROS 2 nodes: the DDS context (honouring `ROS_DOMAIN_ID` and ROS 2's
+//! discovery settings), QoS options, topic names, typed publishers/subscriptions, a poll loop,
+//! diagnostics, step-sequence checks, message joining by step, logging and shutdown.
 
 pub mod args;
 pub mod diag;
+pub mod discovery;
 pub mod explain;
 pub mod features;
 pub mod join;
@@ -12,6 +13,7 @@ pub mod model;
 pub mod qos;
 pub mod raw;
 pub mod ros;
+pub mod seq;
 pub mod shutdown;
 pub mod topics;
 

@@ -1,5 +1,31 @@
+//! QoS of the suite's topics: the offered profiles (`--qos-*` flags, ROS defaults) and the
+//! deeper history every reader of this suite uses, so that reliable delivery holds on a
+//! lossy network.
+
 use ros2_client::qos::{Durability, History, QosProfile, Reliability, WhenFull};
 use std::time::Duration;
+
+/// History depth of every reader in the suite (keep-last), whatever depth the topic offers.
+///
+/// A RustDDS reliable writer keeps every sample not yet acknowledged by all reliable readers,
+/// up to its send window of 8192 samples (`DEFAULT_WRITER_MAX_SAMPLES`), whatever its history
+/// depth. A reliable reader withholds every sample after a lost one until the lost one is
+/// repaired, then releases them all at once; a keep-last reader shallower than that burst
+/// silently drops the oldest (RustDDS reports no SAMPLE_LOST). With 40 % packet loss a
+/// repair takes hundreds of milliseconds, during which a lockstep run produces dozens of
+/// steps: a depth-10 reader lost most of them. At the writer's window, no burst a reliable
+/// writer can produce is cut.
+pub const READER_DEPTH: usize = 8192;
+
+/// The reader side of `offered`: same reliability and durability, keep-last
+/// `max(depth, READER_DEPTH)` (see [`READER_DEPTH`]).
+pub fn reader(offered: &QosProfile) -> QosProfile {
+    let depth = match offered.history {
+        History::KeepLast { depth } => depth.max(READER_DEPTH),
+        History::KeepAll => return offered.clone(),
+    };
+    offered.clone().history(History::KeepLast { depth })
+}
 
 /// QoS options of a node's topics (ROS defaults: reliable, volatile, keep-last 10).
 #[derive(Debug, Clone, clap::Args)]

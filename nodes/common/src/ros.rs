@@ -1,5 +1,7 @@
-//! A ROS 2 node over RustDDS: context on `ROS_DOMAIN_ID`, typed publishers and subscriptions
-//! by absolute topic name, matched-peer counts, `/rosout` logging, and a wait set.
+//! A ROS 2 node over RustDDS: context on `ROS_DOMAIN_ID` with ROS 2's discovery settings
+//! (`ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_STATIC_PEERS`, see [`crate::discovery`]), typed
+//! publishers and subscriptions by absolute topic name, matched-peer counts, `/rosout` logging,
+//! and a wait set.
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use rlshap_msgs::RosMsg;
@@ -8,7 +10,8 @@ use ros2_client::ros2::{LogLevel, QosProfile};
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Subscription,
 };
-use std::net::Ipv4Addr;
+use crate::discovery::{Discovery, PeerRelay};
+use ros2_client::dds::rustdds::RTPSEntity;
 use std::time::{Duration, Instant};
 
 /// Reads `ROS_DOMAIN_ID` (default 0); an invalid value is an error, not a silent default.
@@ -34,25 +37,57 @@ pub struct RosNode {
     pub node: Node,
     ctx: Context,
     name: String,
+    discovery: Discovery,
+    _relay: Option<PeerRelay>,
 }
 
 impl RosNode {
-    /// Creates a participant on `ROS_DOMAIN_ID` and a node `/name`. With `loopback_only`,
-    /// discovery and data stay on 127.0.0.1 (tests; `RLSHAP_LOOPBACK=1` does the same).
+    /// Creates a participant on `ROS_DOMAIN_ID` and a node `/name`, discovering others as
+    /// ROS 2's discovery variables say; `loopback_only` (`--loopback`) means
+    /// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`.
     pub fn new(name: &str, loopback_only: bool) -> Result<RosNode> {
         Self::on_domain(name, domain_id()?, loopback_only)
     }
 
     /// [`RosNode::new`] on an explicit domain (tests run several suites side by side).
     pub fn on_domain(name: &str, domain: u16, loopback_only: bool) -> Result<RosNode> {
-        let loopback = loopback_only || std::env::var("RLSHAP_LOOPBACK").is_ok_and(|v| v == "1");
-        let mut builder = rustdds::DomainParticipantBuilder::new(domain);
-        if loopback {
-            builder = builder.with_only_networks([Ipv4Addr::LOCALHOST]);
+        let discovery = Discovery::from_env(loopback_only)?;
+        for w in &discovery.warnings {
+            tracing::warn!("{w}");
         }
+        // The relay's socket first, so that it hears the participant's first announcement.
+        let relay_socket = if discovery.static_peers.is_empty() {
+            None
+        } else {
+            match PeerRelay::bind(domain) {
+                Ok(s) => Some(s),
+                Err(e) => bail!(
+                    "ROS_STATIC_PEERS: no free 127.0.0.1 discovery port on domain {domain} for \
+                     announcing to the static peers ({e})"
+                ),
+            }
+        };
+        let builder = discovery.apply(rustdds::DomainParticipantBuilder::new(domain));
         let dp = builder
             .build()
             .with_context(|| format!("creating a DDS participant on domain {domain}"))?;
+        let relay = match relay_socket {
+            None => None,
+            Some((socket, slot)) => {
+                let mut prefix = [0u8; 12];
+                prefix.copy_from_slice(&dp.guid().to_bytes()[..12]);
+                Some(
+                    PeerRelay::start(
+                        socket,
+                        slot,
+                        domain,
+                        prefix,
+                        discovery.static_peers.clone(),
+                    )
+                    .context("starting the static-peers relay")?,
+                )
+            }
+        };
         let ctx = Context::from_domain_participant(dp).context("creating the ROS 2 context")?;
         let ctx2 = ctx.clone();
         let node_name =
@@ -68,16 +103,29 @@ impl RosNode {
                 let _ = futures::executor::block_on(spinner.spin());
             })
             .context("starting the spinner thread")?;
-        tracing::info!(node = name, domain, loopback, "ROS 2 node up");
+        tracing::info!(
+            node = name,
+            domain,
+            participant = dp_id(&ctx2),
+            discovery = %discovery.describe(),
+            "ROS 2 node up"
+        );
         Ok(RosNode {
             node,
             ctx: ctx2,
             name: name.to_string(),
+            discovery,
+            _relay: relay,
         })
     }
 
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// The discovery settings this node runs with.
+    pub fn discovery(&self) -> &Discovery {
+        &self.discovery
     }
 
     /// The underlying DDS participant (for raw, undecoded readers).
@@ -108,7 +156,7 @@ impl RosNode {
         let t = self.topic::<T>(topic, qos)?;
         let inner = self
             .node
-            .create_subscription(&t, None)
+            .create_subscription(&t, Some(crate::qos::reader(qos)))
             .map_err(|e| anyhow!("subscription on {topic}: {e:?}"))?;
         Ok(Sub {
             inner,
@@ -154,6 +202,10 @@ impl RosNode {
         }
         ready(self)
     }
+}
+
+fn dp_id(ctx: &Context) -> u16 {
+    ctx.domain_participant().participant_id()
 }
 
 /// A typed subscription that counts undecodable samples instead of failing.

@@ -15,8 +15,9 @@ use rlshap_msgs::{
 use rlshap_node::diag::Diag;
 use rlshap_node::explain::{background, build, Method, Precision};
 use rlshap_node::qos::diagnostics_profile;
+use rlshap_node::seq::{Seen, StepSeq};
 use rlshap_node::shutdown::Shutdown;
-use rlshap_node::{NodeArgs, RosNode, WaitSet};
+use rlshap_node::{NodeArgs, RosNode, StepKey, WaitSet};
 use ros2_client::ros2::LogLevel;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, TrySendError};
@@ -138,6 +139,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     };
 
     let (mut dropped, mut invalid, mut queued) = (0u64, 0u64, 0u64);
+    // Steps that never arrived, per input topic (state, preview, command).
+    let mut seqs = [StepSeq::new(), StepSeq::new(), StepSeq::new()];
     let mut last_diag = Instant::now();
     let mut last_stamp = Time::default();
     while !shutdown.requested() {
@@ -150,6 +153,25 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         inputs.extend(states.drain().into_iter().map(|(s, _)| Input::State(s)));
         inputs.extend(commands.drain().into_iter().map(|(c, _)| Input::Command(c)));
         for input in inputs {
+            let (i, key, what) = match &input {
+                Input::State(m) => (0, StepKey { episode: m.episode, step: m.step }, "state"),
+                Input::Preview(m) => (1, StepKey { episode: m.episode, step: m.step }, "preview"),
+                Input::Command(m) => (2, StepKey { episode: m.episode, step: m.step }, "command"),
+            };
+            match seqs[i].observe(key) {
+                Seen::Gap(n) => ros.log(
+                    LogLevel::Warn,
+                    &format!(
+                        "{n} {what}(s) before episode {} step {} never arrived: they will not be explained",
+                        key.episode, key.step
+                    ),
+                ),
+                Seen::OutOfOrder => ros.log(
+                    LogLevel::Warn,
+                    &format!("{what} of episode {} step {} arrived out of order", key.episode, key.step),
+                ),
+                Seen::Next | Seen::Repeat => {}
+            }
             match joined.offer(input) {
                 None => {}
                 Some(Err(why)) => {
@@ -180,7 +202,23 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
                 .value("dropped", dropped)
                 .value("invalid_states", invalid)
                 .value("unjoined_steps", joined.evicted())
-                .value("undecodable_samples", undecodable);
+                .value("undecodable_samples", undecodable)
+                .value("missed_states", seqs[0].missed)
+                .value("missed_previews", seqs[1].missed)
+                .value("missed_commands", seqs[2].missed)
+                .value(
+                    "out_of_order",
+                    seqs.iter().map(|q| q.out_of_order).sum::<u64>(),
+                );
+            if seqs.iter().any(StepSeq::faulty) {
+                d = d.level(
+                    DiagnosticStatus::WARN,
+                    format!(
+                        "steps never arrived (states {}, previews {}, commands {}): samples are lost faster than DDS repairs them",
+                        seqs[0].missed, seqs[1].missed, seqs[2].missed
+                    ),
+                );
+            }
             if dropped > 0 {
                 d = d.level(
                     DiagnosticStatus::WARN,
@@ -206,9 +244,12 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     ros.log(
         LogLevel::Info,
         &format!(
-            "stopping: {} explained, {dropped} dropped, {invalid} invalid, {} failed",
+            "stopping: {} explained, {dropped} dropped, {invalid} invalid, {} failed; missed {} states, {} previews, {} commands",
             published.load(Ordering::Relaxed),
-            failed.load(Ordering::Relaxed)
+            failed.load(Ordering::Relaxed),
+            seqs[0].missed,
+            seqs[1].missed,
+            seqs[2].missed
         ),
     );
     Ok(())

@@ -53,6 +53,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let mut last_diag = Instant::now();
     let mut last_stamp = Time::default();
     let mut last_problem: Option<String> = None;
+    // Gaps in the states' steps (samples that never arrived).
+    let mut state_seq = rlshap_node::seq::StepSeq::new();
     while !shutdown.requested() {
         ws.wait(Duration::from_millis(50));
         let mut inputs: Vec<Input> = previews
@@ -62,6 +64,21 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .collect();
         inputs.extend(states.drain().into_iter().map(|(s, _)| Input::State(s)));
         for input in inputs {
+            if let Input::State(m) = &input {
+                let key = rlshap_node::StepKey {
+                    episode: m.episode,
+                    step: m.step,
+                };
+                if let rlshap_node::seq::Seen::Gap(n) = state_seq.observe(key) {
+                    ros.log(
+                        LogLevel::Warn,
+                        &format!(
+                            "{n} vehicle state(s) before episode {} step {} never arrived",
+                            key.episode, key.step
+                        ),
+                    );
+                }
+            }
             if let Some(d) = core.offer(input) {
                 last_stamp = d.command.header.stamp;
                 if let Some(p) = &d.problem {
@@ -82,11 +99,17 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
                 .value("model_id", core.model_id())
                 .value("commands", core.commands)
                 .value("fallbacks", core.fallbacks)
-                .value("undecodable_samples", undecodable);
+                .value("undecodable_samples", undecodable)
+                .value("missed_states", state_seq.missed);
             if let Some(p) = last_problem.take() {
                 d = d.level(DiagnosticStatus::ERROR, p);
             } else if undecodable > 0 {
                 d = d.level(DiagnosticStatus::WARN, "undecodable samples received");
+            } else if state_seq.faulty() {
+                d = d.level(
+                    DiagnosticStatus::WARN,
+                    format!("{} states never arrived", state_seq.missed),
+                );
             }
             if let Err(e) = diag.publish(d.build(last_stamp)) {
                 tracing::warn!("diagnostics publish failed: {e:?}");

@@ -55,9 +55,11 @@ pub struct Args {
     #[arg(long, default_value_t = 300)]
     pub quiet_ms: u64,
     /// History depth of the recorder's own readers (keep-last), for every topic: a deep
-    /// history lets it fall behind briefly (a slow disk, a burst at many times real time)
-    /// without losing samples. The QoS written into the bag stays the publishers' (`--qos-*`).
-    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    /// history lets it fall behind briefly (a slow disk, a burst at many times real time, the
+    /// samples released at once after a loss on the network is repaired) without losing
+    /// samples; the default is the suite's reader depth (`rlshap_node::qos::READER_DEPTH`).
+    /// The QoS written into the bag stays the publishers' (`--qos-*`).
+    #[arg(long, default_value_t = rlshap_node::qos::READER_DEPTH as u32, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub reader_depth: u32,
     #[command(flatten)]
     pub node: NodeArgs,
@@ -200,6 +202,9 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         &format!("recording {} topics to {}", subs.len(), dir.display()),
     );
 
+    // Gaps in the vehicle states' steps: samples that never arrived (RustDDS does not report
+    // lost samples itself).
+    let mut state_seq = rlshap_node::seq::StepSeq::new();
     let mut failure: Option<String> = None;
     let mut stop_since: Option<Instant> = None;
     let mut last_msg = Instant::now();
@@ -218,6 +223,23 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             for s in sub.drain() {
                 let log_time = now_ns();
                 last_msg = Instant::now();
+                if sub.topic == topics.state {
+                    if let Ok(m) = rlshap_msgs::cdr::decode::<VehicleState>(&s.data) {
+                        let key = rlshap_node::StepKey {
+                            episode: m.episode,
+                            step: m.step,
+                        };
+                        if let rlshap_node::seq::Seen::Gap(n) = state_seq.observe(key) {
+                            ros.log(
+                                LogLevel::Warn,
+                                &format!(
+                                    "{n} vehicle state(s) before episode {} step {} never arrived",
+                                    key.episode, key.step
+                                ),
+                            );
+                        }
+                    }
+                }
                 if let Err(e) = bag.write(
                     &sub.topic,
                     log_time,
@@ -235,6 +257,15 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         if failure.is_some() {
             break;
         }
+    }
+    if state_seq.faulty() {
+        ros.log(
+            LogLevel::Warn,
+            &format!(
+                "{} vehicle states never arrived, {} out of order: the bag misses them",
+                state_seq.missed, state_seq.out_of_order
+            ),
+        );
     }
     let count = bag.message_count();
     let file = bag
