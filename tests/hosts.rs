@@ -621,13 +621,13 @@ fn a_policy_killed_on_the_other_host_and_restarted_resumes_the_route() {
         hosts.ns(0),
         "sim_node",
         &[
-            "--preset", "paper", "--wait-subscribers", "2", "--resend-ms", "300",
-            "--linger-ms", "2000",
+            "--preset", "paper", "--episodes", "8", "--wait-subscribers", "2",
+            "--resend-ms", "300", "--linger-ms", "2000",
         ],
         &env,
         dir.path(),
     );
-    assert!(sim.wait_for("driving 1 episode", 1, Duration::from_secs(30)).is_some());
+    assert!(sim.wait_for("driving 8 episode", 1, Duration::from_secs(30)).is_some());
     std::thread::sleep(Duration::from_millis(1500));
     assert!(sim.child.try_wait().unwrap().is_none(), "the route ended too early");
     policy.signal("KILL");
@@ -642,19 +642,29 @@ fn a_policy_killed_on_the_other_host_and_restarted_resumes_the_route() {
     assert!(rst.is_some_and(|s| s.success()), "{}", recorder.output());
     let resent = count_after(&sim_log, "states re-sent ").unwrap();
     assert!(resent >= 1, "{sim_log}");
-    let r = read_bag(&bag);
-    let n = r.terminal_step().expect("the route was finished");
-    assert!(n > 700, "{n}");
-    for step in 0..n {
-        assert!(r.states.contains_key(&step), "state of step {step}");
-        assert!(r.commands.contains_key(&step), "command of step {step}");
+    assert!(sim_log.contains("done: 8 episode(s)"), "{sim_log}");
+    // Every step of every episode was commanded and recorded (the step under way when the
+    // policy died twice at most: its state re-sent, and maybe answered by both policies).
+    let mut by_episode: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+    let t = Topics::default();
+    for m in rlshap_bag::Bag::open(&bag).unwrap().messages().unwrap() {
+        if m.topic == t.command {
+            let c: AccelerationCommand = rlshap_msgs::cdr::decode(&m.data).unwrap();
+            *by_episode.entry((c.episode, c.step)).or_default() += 1;
+        }
     }
-    let killed_at = r.commands.keys().zip(1..).find(|(k, i)| **k + 1 != *i);
+    let steps_per_episode = 749;
+    for e in 0..8 {
+        for step in 0..steps_per_episode {
+            let k = by_episode.get(&(e, step)).copied().unwrap_or(0);
+            assert!((1..=2).contains(&k), "episode {e} step {step}: {k} commands");
+        }
+    }
+    let twice = by_episode.values().filter(|k| **k > 1).count();
     eprintln!(
-        "REPORT SIGKILL of policy_node on the other host, restarted after 0.8 s: route finished ({n} steps), states re-sent {resent}, every step commanded; first step after the restart {:?}",
-        killed_at
+        "REPORT SIGKILL of policy_node on the other host, restarted 0.8 s later: 8 episodes finished, {} steps commanded, states re-sent {resent}, steps commanded twice {twice}",
+        by_episode.len()
     );
-    let _ = n;
 }
 
 #[test]
