@@ -483,7 +483,9 @@ fn lockstep_across_two_hosts_over_multicast_records_every_step_once() {
 #[test]
 fn lockstep_across_two_hosts_with_static_peers_and_40_percent_loss_loses_nothing() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let Some((r, logs, ex_log, _)) = lockstep_across_hosts("s", std::env::var("RLH_MC").is_ok(), 40, 92) else {
+    // RLSHAP_HOSTS_MULTICAST=1: the same over multicast instead of static peers.
+    let multicast = std::env::var("RLSHAP_HOSTS_MULTICAST").is_ok_and(|v| v == "1");
+    let Some((r, logs, ex_log, _)) = lockstep_across_hosts("s", multicast, 40, 92) else {
         return;
     };
     let n = assert_every_step_once(&r, &logs);
@@ -493,7 +495,7 @@ fn lockstep_across_two_hosts_with_static_peers_and_40_percent_loss_loses_nothing
         "{ex_log}"
     );
     assert!(ex_log.contains("missed 0 states, 0 previews, 0 commands"), "{ex_log}");
-    assert!(logs.contains("SUBNET + static peers 198.18."), "{logs}");
+    assert!(multicast || logs.contains("SUBNET + static peers 198.18."), "{logs}");
 }
 
 /// Realtime at 10 Hz with sim_node alone on host 0: a 3 s partition in each direction (host 1's
