@@ -78,14 +78,18 @@ impl Hosts {
             let parts: Vec<&str> = cmd.split_whitespace().collect();
             run(&parts).unwrap_or_else(|e| panic!("{e}"));
         };
-        sh(&format!("ip -n {bridge_ns} link add rlhbr type bridge mcast_snooping 0"));
+        sh(&format!(
+            "ip -n {bridge_ns} link add rlhbr type bridge mcast_snooping 0"
+        ));
         sh(&format!("ip -n {bridge_ns} link set rlhbr up"));
         for i in 0..count {
             let ns = format!("{prefix}{}", (b'a' + i as u8) as char);
             run(&["ip", "netns", "add", &ns]).unwrap_or_else(|e| panic!("{e}"));
             hosts.names.push(ns.clone());
             let (v, p) = (format!("rlh{i}h"), format!("rlh{i}p"));
-            sh(&format!("ip link add {v} netns {ns} type veth peer name {p} netns {bridge_ns}"));
+            sh(&format!(
+                "ip link add {v} netns {ns} type veth peer name {p} netns {bridge_ns}"
+            ));
             sh(&format!("ip -n {bridge_ns} link set {p} master rlhbr up"));
             sh(&format!("ip -n {ns} link set lo up"));
             sh(&format!(
@@ -124,7 +128,10 @@ impl Hosts {
     /// Drops everything host `i` sends on the wire (one direction of a partition).
     fn partition(&self, i: usize) {
         self.clear(i);
-        self.nft(i, &format!("add rule inet rlh_faults out oifname rlh{i}h drop"));
+        self.nft(
+            i,
+            &format!("add rule inet rlh_faults out oifname rlh{i}h drop"),
+        );
     }
 
     fn clear(&self, i: usize) {
@@ -353,7 +360,11 @@ fn assert_every_step_once(r: &Recorded, logs: &str) -> u32 {
         assert_eq!(r.previews.get(&step), Some(&1), "previews of step {step}");
     }
     for step in 0..n {
-        assert_eq!(r.commands.get(&step), Some(&1), "commands of step {step}\n{logs}");
+        assert_eq!(
+            r.commands.get(&step),
+            Some(&1),
+            "commands of step {step}\n{logs}"
+        );
         let e = r.explanations.get(&step).map_or(0, Vec::len);
         assert_eq!(e, 1, "explanations of step {step}\n{logs}");
     }
@@ -392,7 +403,10 @@ fn lockstep_across_hosts(
     } else {
         (Some(hosts.addr(1)), Some(hosts.addr(0)))
     };
-    let (ea, eb) = (env_for(domain, pa.as_deref()), env_for(domain, pb.as_deref()));
+    let (ea, eb) = (
+        env_for(domain, pa.as_deref()),
+        env_for(domain, pb.as_deref()),
+    );
     let mut recorder = Proc::start(
         hosts.ns(1),
         "recorder_node",
@@ -416,13 +430,21 @@ fn lockstep_across_hosts(
     let mut sim = Proc::start(
         hosts.ns(0),
         "sim_node",
-        &["--preset", "paper", "--wait-subscribers", "3", "--linger-ms", "3000"],
+        &[
+            "--preset",
+            "paper",
+            "--wait-subscribers",
+            "3",
+            "--linger-ms",
+            "3000",
+        ],
         &ea,
         dir.path(),
     );
     if loss > 0 {
         assert!(
-            sim.wait_for("driving 1 episode", 1, Duration::from_secs(60)).is_some(),
+            sim.wait_for("driving 1 episode", 1, Duration::from_secs(60))
+                .is_some(),
             "{}",
             sim.output()
         );
@@ -473,7 +495,10 @@ fn lockstep_across_two_hosts_over_multicast_records_every_step_once() {
         ex_log.contains(&format!("stopping: {n} explained, 0 dropped")),
         "{ex_log}"
     );
-    assert!(ex_log.contains("missed 0 states, 0 previews, 0 commands"), "{ex_log}");
+    assert!(
+        ex_log.contains("missed 0 states, 0 previews, 0 commands"),
+        "{ex_log}"
+    );
     assert!(sim_log.contains("commands ignored 0,"), "{sim_log}");
     // (ros2-client's own ERROR lines about /clock's type and an early graph query are known
     // and not about the network; our nodes warn about nothing.)
@@ -494,8 +519,14 @@ fn lockstep_across_two_hosts_with_static_peers_and_40_percent_loss_loses_nothing
         ex_log.contains(&format!("stopping: {n} explained, 0 dropped")),
         "{ex_log}"
     );
-    assert!(ex_log.contains("missed 0 states, 0 previews, 0 commands"), "{ex_log}");
-    assert!(multicast || logs.contains("SUBNET + static peers 198.18."), "{logs}");
+    assert!(
+        ex_log.contains("missed 0 states, 0 previews, 0 commands"),
+        "{ex_log}"
+    );
+    assert!(
+        multicast || logs.contains("SUBNET + static peers 198.18."),
+        "{logs}"
+    );
 }
 
 /// Realtime at 10 Hz with sim_node alone on host 0: a 3 s partition in each direction (host 1's
@@ -529,19 +560,29 @@ fn realtime_partitions_fire_the_command_timeout_and_commands_resume_after_healin
         hosts.ns(0),
         "sim_node",
         &[
-            "--preset", "paper", "--mode", "realtime", "--max-steps", "160",
-            "--wait-subscribers", "3",
+            "--preset",
+            "paper",
+            "--mode",
+            "realtime",
+            "--max-steps",
+            "160",
+            "--wait-subscribers",
+            "3",
         ],
         &env,
         dir.path(),
     );
     assert!(
-        sim.wait_for("driving 1 episode", 1, Duration::from_secs(30)).is_some(),
+        sim.wait_for("driving 1 episode", 1, Duration::from_secs(30))
+            .is_some(),
         "{}",
         sim.output()
     );
     let mut report = Vec::new();
-    for (k, (host, what)) in [(1usize, "commands"), (0, "states")].into_iter().enumerate() {
+    for (k, (host, what)) in [(1usize, "commands"), (0, "states")]
+        .into_iter()
+        .enumerate()
+    {
         std::thread::sleep(Duration::from_secs(3));
         let cut = Instant::now();
         hosts.partition(host);
@@ -556,7 +597,11 @@ fn realtime_partitions_fire_the_command_timeout_and_commands_resume_after_healin
         report.push(format!(
             "3 s partition of host {host}'s output ({what} lost): timeout after {fired:.0?} ms, commands back {back:.0?} ms after healing"
         ));
-        assert!(fired.is_some(), "the command timeout did not fire\n{}", sim.output());
+        assert!(
+            fired.is_some(),
+            "the command timeout did not fire\n{}",
+            sim.output()
+        );
         assert!(
             back.is_some_and(|ms| ms < 1000.0),
             "commands not back within 1 s of healing: {back:?}\n{}",
@@ -578,16 +623,27 @@ fn realtime_partitions_fire_the_command_timeout_and_commands_resume_after_healin
         .flat_map(|d| &d.status)
         .filter(|s| s.name == "sim_node" && s.message == "command timeout")
         .count();
-    assert!(timeout_reports >= 2, "{timeout_reports} timeout reports in /diagnostics");
+    assert!(
+        timeout_reports >= 2,
+        "{timeout_reports} timeout reports in /diagnostics"
+    );
     let timeouts = count_after(&sim_log, "command timeouts ").unwrap();
-    assert!(timeouts >= 40, "{timeouts} ticks without a command\n{sim_log}");
+    assert!(
+        timeouts >= 40,
+        "{timeouts} ticks without a command\n{sim_log}"
+    );
     assert_eq!(
-        r.last_diag("sim_node").and_then(|v| v.get("command_timeouts").cloned()),
+        r.last_diag("sim_node")
+            .and_then(|v| v.get("command_timeouts").cloned()),
         Some(timeouts.to_string())
     );
     let n = r.terminal_step().expect("the episode ended");
     for step in 0..=n {
-        assert_eq!(r.states.get(&step).map_or(0, Vec::len), 1, "states of step {step}");
+        assert_eq!(
+            r.states.get(&step).map_or(0, Vec::len),
+            1,
+            "states of step {step}"
+        );
     }
     let (p50, p99) = r.latency_ms();
     eprintln!(
@@ -623,15 +679,28 @@ fn a_policy_killed_on_the_other_host_and_restarted_resumes_the_route() {
         hosts.ns(0),
         "sim_node",
         &[
-            "--preset", "paper", "--episodes", "8", "--wait-subscribers", "2",
-            "--resend-ms", "300", "--linger-ms", "2000",
+            "--preset",
+            "paper",
+            "--episodes",
+            "8",
+            "--wait-subscribers",
+            "2",
+            "--resend-ms",
+            "300",
+            "--linger-ms",
+            "2000",
         ],
         &env,
         dir.path(),
     );
-    assert!(sim.wait_for("driving 8 episode", 1, Duration::from_secs(30)).is_some());
+    assert!(sim
+        .wait_for("driving 8 episode", 1, Duration::from_secs(30))
+        .is_some());
     std::thread::sleep(Duration::from_millis(1500));
-    assert!(sim.child.try_wait().unwrap().is_none(), "the route ended too early");
+    assert!(
+        sim.child.try_wait().unwrap().is_none(),
+        "the route ended too early"
+    );
     policy.signal("KILL");
     let _ = policy.wait(Duration::from_secs(5));
     std::thread::sleep(Duration::from_millis(800));
@@ -640,7 +709,11 @@ fn a_policy_killed_on_the_other_host_and_restarted_resumes_the_route() {
     let sim_log = sim.output();
     let _ = policy2.stop(Duration::from_secs(20));
     let rst = recorder.stop(Duration::from_secs(20));
-    assert!(st.is_some_and(|s| s.success()), "{sim_log}\n{}", policy2.output());
+    assert!(
+        st.is_some_and(|s| s.success()),
+        "{sim_log}\n{}",
+        policy2.output()
+    );
     assert!(rst.is_some_and(|s| s.success()), "{}", recorder.output());
     let resent = count_after(&sim_log, "states re-sent ").unwrap();
     assert!(resent >= 1, "{sim_log}");
@@ -659,7 +732,10 @@ fn a_policy_killed_on_the_other_host_and_restarted_resumes_the_route() {
     for e in 0..8 {
         for step in 0..steps_per_episode {
             let k = by_episode.get(&(e, step)).copied().unwrap_or(0);
-            assert!((1..=2).contains(&k), "episode {e} step {step}: {k} commands");
+            assert!(
+                (1..=2).contains(&k),
+                "episode {e} step {step}: {k} commands"
+            );
         }
     }
     let twice = by_episode.values().filter(|k| **k > 1).count();
@@ -677,6 +753,9 @@ fn lockstep_across_two_hosts_without_multicast_finds_the_static_peers() {
     };
     let n = assert_every_step_once(&r, &logs);
     assert!(n > 700, "{n} steps");
-    assert!(ex_log.contains("missed 0 states, 0 previews, 0 commands"), "{ex_log}");
+    assert!(
+        ex_log.contains("missed 0 states, 0 previews, 0 commands"),
+        "{ex_log}"
+    );
     assert!(logs.contains("SUBNET + static peers 198.18."), "{logs}");
 }

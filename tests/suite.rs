@@ -758,3 +758,103 @@ fn two_lockstep_demo_runs_record_identical_payloads_per_topic() {
         .collect();
     assert_eq!(steps, (0..n as u32).collect::<Vec<_>>());
 }
+
+/// A subscriber that does not get every step says so: explainer_node, fed steps 0, 1, 2, 5
+/// and 6, reports the two steps that never arrived in /diagnostics (WARN) and in its log.
+#[test]
+fn explainer_reports_steps_that_never_arrived_in_diagnostics() {
+    let domain = 86;
+    let mut ex = spawn("explainer_node", &["--method", "deep"], domain);
+    let mut ros = RosNode::on_domain("test_feeder", domain, true).unwrap();
+    let t = Topics::default();
+    let q = QosArgs::default().profile();
+    let ps = ros.publisher::<VehicleState>(&t.state, &q).unwrap();
+    let pp = ros.publisher::<SpeedLimitPreview>(&t.preview, &q).unwrap();
+    let pc = ros
+        .publisher::<AccelerationCommand>(&t.command, &q)
+        .unwrap();
+    let mut diag = ros
+        .subscription::<rlshap_msgs::DiagnosticArray>(
+            &t.diagnostics,
+            &rlshap_node::qos::diagnostics_profile(),
+        )
+        .unwrap();
+    let start = Instant::now();
+    while !(ros.subscribers(&ps) >= 1 && ros.subscribers(&pc) >= 1 && ros.publishers(&diag) >= 1) {
+        assert!(start.elapsed() < Duration::from_secs(20), "{}", ex.output());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    for step in [0u32, 1, 2, 5, 6] {
+        let header = rlshap_msgs::Header {
+            stamp: rlshap_msgs::Time::from_nanos(u64::from(step) * 100_000_000),
+            frame_id: "route".into(),
+        };
+        let limit = 50.0 / 3.6;
+        pp.publish(SpeedLimitPreview {
+            header: header.clone(),
+            step,
+            current_limit: limit,
+            future_limit_1: limit,
+            future_limit_2: limit,
+            future_distance_1: 150.0,
+            future_distance_2: 150.0,
+            horizon: 150.0,
+            ..Default::default()
+        })
+        .unwrap();
+        ps.publish(VehicleState {
+            header: header.clone(),
+            step,
+            velocity: f64::from(step),
+            energy_factor: 1.0,
+            ..Default::default()
+        })
+        .unwrap();
+        pc.publish(AccelerationCommand {
+            header,
+            step,
+            action: 0.5,
+            model_id: "test".into(),
+            ..Default::default()
+        })
+        .unwrap();
+    }
+    let mut reported = None;
+    let start = Instant::now();
+    while reported.is_none() && start.elapsed() < Duration::from_secs(15) {
+        std::thread::sleep(Duration::from_millis(50));
+        for (d, _) in diag.drain() {
+            for s in d.status.iter().filter(|s| s.name == "explainer_node") {
+                let v = |k: &str| {
+                    s.values
+                        .iter()
+                        .find(|kv| kv.key == k)
+                        .map(|kv| kv.value.clone())
+                };
+                if v("explained").as_deref() == Some("5") {
+                    reported = Some((
+                        s.level,
+                        s.message.clone(),
+                        v("missed_states"),
+                        v("missed_commands"),
+                    ));
+                }
+            }
+        }
+    }
+    ex.kill();
+    let log = ex.output();
+    let (level, message, states, commands) =
+        reported.unwrap_or_else(|| panic!("no diagnostics after 5 explanations\n{log}"));
+    assert_eq!(level, rlshap_msgs::DiagnosticStatus::WARN, "{message}");
+    assert!(message.contains("never arrived"), "{message}");
+    assert_eq!(
+        (states.as_deref(), commands.as_deref()),
+        (Some("2"), Some("2"))
+    );
+    assert!(
+        log.contains("2 state(s) before episode 0 step 5 never arrived"),
+        "{log}"
+    );
+}

@@ -47,13 +47,17 @@ impl Range {
 /// A discovery variable with a value it cannot have.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum DiscoveryError {
-    #[error("ROS_AUTOMATIC_DISCOVERY_RANGE='{0}' is not one of SUBNET, LOCALHOST, OFF, SYSTEM_DEFAULT")]
+    #[error(
+        "ROS_AUTOMATIC_DISCOVERY_RANGE='{0}' is not one of SUBNET, LOCALHOST, OFF, SYSTEM_DEFAULT"
+    )]
     Range(String),
     #[error("ROS_LOCALHOST_ONLY='{0}' is neither 0 nor 1")]
     LocalhostOnly(String),
     #[error("ROS_STATIC_PEERS: peer '{peer}' {why}")]
     Peer { peer: String, why: String },
-    #[error("RLSHAP_LOOPBACK='{0}' is neither 0 nor 1 (use ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)")]
+    #[error(
+        "RLSHAP_LOOPBACK='{0}' is neither 0 nor 1 (use ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)"
+    )]
     Loopback(String),
 }
 
@@ -83,7 +87,11 @@ impl Discovery {
         force_localhost: bool,
         resolve: impl Fn(&str) -> Result<Ipv4Addr, String>,
     ) -> Result<Discovery, DiscoveryError> {
-        let get = |k: &str| var(k).map(|v| v.trim().to_string()).filter(|v| !v.is_empty());
+        let get = |k: &str| {
+            var(k)
+                .map(|v| v.trim().to_string())
+                .filter(|v| !v.is_empty())
+        };
         let mut warnings = Vec::new();
         let localhost_only = match get("ROS_LOCALHOST_ONLY").as_deref() {
             None => None,
@@ -478,7 +486,10 @@ mod tests {
         let e = disc(&[("ROS_STATIC_PEERS", "nowhere.invalid")], false)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("'nowhere.invalid'") && e.contains("resolved"), "{e}");
+        assert!(
+            e.contains("'nowhere.invalid'") && e.contains("resolved"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -3,15 +3,15 @@
 //! publishers and subscriptions by absolute topic name, matched-peer counts, `/rosout` logging,
 //! and a wait set.
 
+use crate::discovery::{Discovery, PeerRelay};
 use anyhow::{anyhow, bail, Context as _, Result};
 use rlshap_msgs::RosMsg;
+use ros2_client::dds::rustdds::RTPSEntity;
 use ros2_client::dds::rustdds::{self, mio1};
 use ros2_client::ros2::{LogLevel, QosProfile};
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Subscription,
 };
-use crate::discovery::{Discovery, PeerRelay};
-use ros2_client::dds::rustdds::RTPSEntity;
 use std::time::{Duration, Instant};
 
 /// Reads `ROS_DOMAIN_ID` (default 0); an invalid value is an error, not a silent default.
@@ -77,14 +77,8 @@ impl RosNode {
                 let mut prefix = [0u8; 12];
                 prefix.copy_from_slice(&dp.guid().to_bytes()[..12]);
                 Some(
-                    PeerRelay::start(
-                        socket,
-                        slot,
-                        domain,
-                        prefix,
-                        discovery.static_peers.clone(),
-                    )
-                    .context("starting the static-peers relay")?,
+                    PeerRelay::start(socket, slot, domain, prefix, discovery.static_peers.clone())
+                        .context("starting the static-peers relay")?,
                 )
             }
         };

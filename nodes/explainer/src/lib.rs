@@ -154,9 +154,30 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         inputs.extend(commands.drain().into_iter().map(|(c, _)| Input::Command(c)));
         for input in inputs {
             let (i, key, what) = match &input {
-                Input::State(m) => (0, StepKey { episode: m.episode, step: m.step }, "state"),
-                Input::Preview(m) => (1, StepKey { episode: m.episode, step: m.step }, "preview"),
-                Input::Command(m) => (2, StepKey { episode: m.episode, step: m.step }, "command"),
+                Input::State(m) => (
+                    0,
+                    StepKey {
+                        episode: m.episode,
+                        step: m.step,
+                    },
+                    "state",
+                ),
+                Input::Preview(m) => (
+                    1,
+                    StepKey {
+                        episode: m.episode,
+                        step: m.step,
+                    },
+                    "preview",
+                ),
+                Input::Command(m) => (
+                    2,
+                    StepKey {
+                        episode: m.episode,
+                        step: m.step,
+                    },
+                    "command",
+                ),
             };
             match seqs[i].observe(key) {
                 Seen::Gap(n) => ros.log(
