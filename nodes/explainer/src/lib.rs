@@ -21,8 +21,9 @@ use rlshap_node::diag::Diag;
 use rlshap_node::explain::{background, build, Method, Precision};
 use rlshap_node::qos::diagnostics_profile;
 use rlshap_node::ros_log;
+use rlshap_node::seq::{Seen, StepSeq};
 use rlshap_node::shutdown::Shutdown;
-use rlshap_node::{NodeArgs, RosNode, WaitSet};
+use rlshap_node::{NodeArgs, RosNode, StepKey, WaitSet};
 use ros2_client::ros2::LogLevel;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, TrySendError};
@@ -147,10 +148,13 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
 
     let (mut dropped, mut invalid, mut queued, mut outside) = (0u64, 0u64, 0u64, 0u64);
     let mut invalid_reported = 0u64;
+    // Steps that never arrived, per input topic (state, preview, command).
+    let mut seqs = [StepSeq::new(), StepSeq::new(), StepSeq::new()];
     let mut last_diag = Instant::now();
     let mut last_stamp = Time::default();
     // A report: the counters, and `note` (level, message) for one refused or noted step.
     let report = |counts: [u64; 5],
+                  seqs: &[StepSeq; 3],
                   jumps: u64,
                   unjoined: u64,
                   undecodable: u64,
@@ -166,7 +170,23 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .value("outside_training_range", outside)
             .value("state_jumps", jumps)
             .value("unjoined_steps", unjoined)
-            .value("undecodable_samples", undecodable);
+            .value("undecodable_samples", undecodable)
+            .value("missed_states", seqs[0].missed)
+            .value("missed_previews", seqs[1].missed)
+            .value("missed_commands", seqs[2].missed)
+            .value(
+                "out_of_order",
+                seqs.iter().map(|q| q.out_of_order).sum::<u64>(),
+            );
+        if seqs.iter().any(StepSeq::faulty) {
+            d = d.level(
+                DiagnosticStatus::WARN,
+                format!(
+                    "steps never arrived (states {}, previews {}, commands {}): samples are lost faster than DDS repairs them",
+                    seqs[0].missed, seqs[1].missed, seqs[2].missed
+                ),
+            );
+        }
         if dropped > 0 {
             d = d.level(
                 DiagnosticStatus::WARN,
@@ -226,6 +246,49 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
                 .saturating_sub(published.load(Ordering::Relaxed) + failed.load(Ordering::Relaxed))
         };
         for input in inputs {
+            let (i, key, what) = match &input {
+                Input::State(m) => (
+                    0,
+                    StepKey {
+                        episode: m.episode,
+                        step: m.step,
+                    },
+                    "state",
+                ),
+                Input::Preview(m) => (
+                    1,
+                    StepKey {
+                        episode: m.episode,
+                        step: m.step,
+                    },
+                    "preview",
+                ),
+                Input::Command(m) => (
+                    2,
+                    StepKey {
+                        episode: m.episode,
+                        step: m.step,
+                    },
+                    "command",
+                ),
+            };
+            match seqs[i].observe(key) {
+                Seen::Gap(n) => ros_log!(
+                    ros,
+                    LogLevel::Warn,
+                    "{n} {what}(s) before episode {} step {} never arrived: they will not be explained",
+                    key.episode,
+                    key.step
+                ),
+                Seen::OutOfOrder => ros_log!(
+                    ros,
+                    LogLevel::Warn,
+                    "{what} of episode {} step {} arrived out of order",
+                    key.episode,
+                    key.step
+                ),
+                Seen::Next | Seen::Repeat => {}
+            }
             let (level, note, stamp) = match joined.offer(input) {
                 None => continue,
                 Some(Err(why)) => {
@@ -259,6 +322,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             let counts = [dropped, invalid, backlog(queued), outside, 0];
             report(
                 counts,
+                &seqs,
                 joined.jumps(),
                 joined.evicted(),
                 undecodable,
@@ -272,6 +336,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             let note = Some((DiagnosticStatus::WARN, j.as_str()));
             report(
                 counts,
+                &seqs,
                 joined.jumps(),
                 joined.evicted(),
                 undecodable,
@@ -290,6 +355,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             invalid_reported = invalid;
             report(
                 counts,
+                &seqs,
                 joined.jumps(),
                 joined.evicted(),
                 undecodable,
@@ -304,9 +370,12 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     ros_log!(
         ros,
         LogLevel::Info,
-        "stopping: {} explained, {dropped} dropped, {invalid} invalid, {} failed",
+        "stopping: {} explained, {dropped} dropped, {invalid} invalid, {} failed; missed {} states, {} previews, {} commands",
         published.load(Ordering::Relaxed),
-        failed.load(Ordering::Relaxed)
+        failed.load(Ordering::Relaxed),
+        seqs[0].missed,
+        seqs[1].missed,
+        seqs[2].missed
     );
     Ok(())
 }

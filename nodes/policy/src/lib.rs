@@ -58,7 +58,11 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
 
     // One diagnostics report per refused or noted command (each names its step), and one a
     // second otherwise.
-    let report = |core: &PolicyCore, undecodable: u64, note: Option<(u8, &str)>, stamp: Time| {
+    let report = |core: &PolicyCore,
+                  state_seq: &rlshap_node::seq::StepSeq,
+                  undecodable: u64,
+                  note: Option<(u8, &str)>,
+                  stamp: Time| {
         let mut d = Diag::new("policy_node")
             .value("model_id", core.model_id())
             .value("commands", core.commands)
@@ -67,9 +71,15 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .value("outside_training_range", core.outside_training)
             .value("state_jumps", core.jumps())
             .value("unjoined_steps", core.unjoined())
-            .value("undecodable_samples", undecodable);
+            .value("undecodable_samples", undecodable)
+            .value("missed_states", state_seq.missed);
         if undecodable > 0 {
             d = d.level(DiagnosticStatus::WARN, "undecodable samples received");
+        } else if state_seq.faulty() {
+            d = d.level(
+                DiagnosticStatus::WARN,
+                format!("{} states never arrived", state_seq.missed),
+            );
         }
         if let Some((level, msg)) = note {
             d = d.level(level, msg);
@@ -80,6 +90,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     };
     let mut last_diag = Instant::now();
     let mut last_stamp = Time::default();
+    // Gaps in the states' steps (samples that never arrived).
+    let mut state_seq = rlshap_node::seq::StepSeq::new();
     while !shutdown.requested() {
         ws.wait(Duration::from_millis(50));
         let mut inputs: Vec<Input> = previews
@@ -89,6 +101,21 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .collect();
         inputs.extend(states.drain().into_iter().map(|(s, _)| Input::State(s)));
         for input in inputs {
+            if let Input::State(m) = &input {
+                let key = rlshap_node::StepKey {
+                    episode: m.episode,
+                    step: m.step,
+                };
+                if let rlshap_node::seq::Seen::Gap(n) = state_seq.observe(key) {
+                    ros_log!(
+                        ros,
+                        LogLevel::Warn,
+                        "{n} vehicle state(s) before episode {} step {} never arrived",
+                        key.episode,
+                        key.step
+                    );
+                }
+            }
             let Some(d) = core.offer(input) else {
                 continue;
             };
@@ -107,6 +134,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
                 );
                 report(
                     &core,
+                    &state_seq,
                     undecodable,
                     Some((DiagnosticStatus::ERROR, p)),
                     stamp,
@@ -114,7 +142,13 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
                 last_diag = Instant::now();
             } else if let Some(w) = &d.warning {
                 ros_log!(ros, LogLevel::Warn, "{}", w);
-                report(&core, undecodable, Some((DiagnosticStatus::WARN, w)), stamp);
+                report(
+                    &core,
+                    &state_seq,
+                    undecodable,
+                    Some((DiagnosticStatus::WARN, w)),
+                    stamp,
+                );
                 last_diag = Instant::now();
             }
         }
@@ -123,6 +157,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             ros_log!(ros, LogLevel::Warn, "{}", j);
             report(
                 &core,
+                &state_seq,
                 undecodable,
                 Some((DiagnosticStatus::WARN, &j)),
                 last_stamp,
@@ -130,7 +165,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             last_diag = Instant::now();
         }
         if last_diag.elapsed() >= Duration::from_secs(1) {
-            report(&core, undecodable, None, last_stamp);
+            report(&core, &state_seq, undecodable, None, last_stamp);
             last_diag = Instant::now();
         }
     }
