@@ -905,6 +905,8 @@ fn kill_int_of_every_node_at_once_loses_nothing() {
         steps.get(&t.explanation),
         Some(commands),
         "every recorded command explained"
+    );
+}
 
 /// A subscriber that does not get every step says so: explainer_node, fed steps 0, 1, 2, 5
 /// and 6, reports the two steps that never arrived in /diagnostics (WARN) and in its log.
