@@ -12,6 +12,7 @@ import subprocess
 import time
 
 import pytest
+from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
@@ -256,3 +257,27 @@ def test_explainer_node_explains_only_plausible_states_and_says_when_outside_tra
     last = notes[-1][2]
     assert int(last["state_jumps"]) == 2, last
     assert int(last["outside_training_range"]) == 1
+
+
+def test_dds_problems_reach_the_log_and_diagnostics():
+    """An incompatible QoS from a peer (a best-effort writer for a reliable reader) is a real
+    problem: policy_node logs it at WARN and /diagnostics carries it."""
+    domain = 77
+    dp = DomainParticipant(domain)
+    best_effort = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(10), Policy.Durability.Volatile)
+    w_state = DataWriter(dp, Topic(dp, "rt/longicontrol/vehicle_state", VehicleState, qos=best_effort),
+                         qos=best_effort)
+    diags = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray, qos=QOS), qos=QOS)
+    policy = subprocess.Popen([str(TARGET / "policy_node")], env=env(domain), stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    try:
+        got = take_until(diags, lambda g: any(m[2].get("dds_problems") for m in messages(g)), 20)
+        w_state.write(state(0, 0))
+        assert policy.poll() is None
+    finally:
+        policy.terminate()
+        out, _ = policy.communicate(timeout=20)
+    noted = [m for m in messages(got) if m[2].get("dds_problems")]
+    assert noted, "a diagnostics report counts the DDS problem"
+    assert noted[0][0] == WARN and "QoS mismatch" in noted[0][1] + noted[0][2].get("dds_latest", ""), noted[0]
+    assert re.search(r"WARN .*QoS mismatch", out), out[-2000:]

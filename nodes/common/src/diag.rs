@@ -1,3 +1,5 @@
+//! One node's `/diagnostics` report: a level, a message and key/value counters.
+
 use rlshap_msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
 
 /// Builds one node's `/diagnostics` status.
@@ -36,7 +38,21 @@ impl Diag {
         self
     }
 
-    pub fn build(self, stamp: Time) -> DiagnosticArray {
+    /// The report. It also carries the number of the DDS stack's WARN/ERROR messages so far
+    /// (`dds_problems`) and the latest one not reported before (`dds_latest`, and the level
+    /// WARN unless the report is already WARN or ERROR).
+    pub fn build(mut self, stamp: Time) -> DiagnosticArray {
+        let (problems, latest) = crate::logging::take_dds_problems();
+        if problems > 0 {
+            self = self.value("dds_problems", problems);
+        }
+        if let Some(msg) = latest {
+            // A note of this report (e.g. a refused step) keeps its message.
+            if self.level < DiagnosticStatus::WARN {
+                self = self.level(DiagnosticStatus::WARN, format!("DDS: {msg}"));
+            }
+            self = self.value("dds_latest", msg);
+        }
         DiagnosticArray {
             header: Header {
                 stamp,

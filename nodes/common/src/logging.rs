@@ -4,7 +4,7 @@
 //! stack says at WARN or ERROR (incompatible QoS, a type conflict, a lost peer, …) shows.
 
 use std::io::IsTerminal;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, PoisonError};
 use tracing::field::{Field, Visit};
 use tracing::{Event, Metadata};
@@ -110,7 +110,31 @@ pub fn harmless_dds_message(msg: &str) -> bool {
     false
 }
 
-/// Drops the harmless DDS messages.
+/// WARN and ERROR messages of the DDS stack so far (harmless ones not counted).
+static DDS_PROBLEMS: AtomicU64 = AtomicU64::new(0);
+/// The latest of them not yet reported on `/diagnostics`.
+static DDS_LAST: Mutex<Option<String>> = Mutex::new(None);
+
+/// Counts a WARN/ERROR message of the DDS stack (so `/diagnostics` shows it too).
+pub fn record_dds_problem(msg: &str) {
+    DDS_PROBLEMS.fetch_add(1, Ordering::Relaxed);
+    let mut short: String = msg.chars().take(300).collect();
+    if short.len() < msg.len() {
+        short.push('…');
+    }
+    *DDS_LAST.lock().unwrap_or_else(PoisonError::into_inner) = Some(short);
+}
+
+/// The DDS stack's problems so far, and the latest one if it has not been taken before.
+pub fn take_dds_problems() -> (u64, Option<String>) {
+    let last = DDS_LAST
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .take();
+    (DDS_PROBLEMS.load(Ordering::Relaxed), last)
+}
+
+/// Drops the harmless DDS messages and counts the others at WARN and ERROR.
 struct DdsNoise;
 
 /// An event's message, and the target of a `log` record (RustDDS logs through `log`; such
@@ -145,13 +169,22 @@ impl<S> Filter<S> for DdsNoise {
 
     fn event_enabled(&self, event: &Event<'_>, _cx: &Context<'_, S>) -> bool {
         let target = event.metadata().target();
-        if !(target == "log" || target.starts_with("rustdds")) {
+        let dds = |t: &str| t.starts_with("rustdds") || t.starts_with("ros2_client");
+        if !(target == "log" || dds(target)) {
             return true;
         }
         let mut m = Message::default();
         event.record(&mut m);
-        let from_rustdds = target.starts_with("rustdds") || m.log_target.starts_with("rustdds");
-        !(from_rustdds && harmless_dds_message(&m.text))
+        if !(dds(target) || dds(&m.log_target)) {
+            return true;
+        }
+        if harmless_dds_message(&m.text) {
+            return false;
+        }
+        if *event.metadata().level() <= tracing::Level::WARN {
+            record_dds_problem(&m.text);
+        }
+        true
     }
 }
 
@@ -181,19 +214,32 @@ mod tests {
     use super::*;
 
     #[test]
+    fn dds_problems_are_counted_and_the_latest_taken_once() {
+        let (before, _) = take_dds_problems();
+        record_dds_problem("update_writer_proxy - QoS mismatch Reliability");
+        let (n, last) = take_dds_problems();
+        assert_eq!(n, before + 1);
+        assert_eq!(
+            last.as_deref(),
+            Some("update_writer_proxy - QoS mismatch Reliability")
+        );
+        assert_eq!(take_dds_problems(), (n, None));
+    }
+
+    #[test]
     fn only_the_stated_messages_are_harmless() {
-        own_participant("0112aabb".into(), true);
+        own_participant("0112aabbccddeeff00112233".into(), true);
         for m in [
             "leave_multicast_group: Os { code: 19, kind: Uncategorized, message: \"No such device\" }",
             "send_to_locator: Message size = 3824",
             "try_send_to_locator: Message size = 1744",
             "No multicast joins succeeded for group 239.255.0.1; multicast locator will not be advertised.",
-            "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {0112aabb99 EntityId::SEDP_BUILTIN_TOPIC_READER}, …",
+            "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {0112aabbccddeeff00112233 EntityId::SEDP_BUILTIN_TOPIC_READER}, …",
         ] {
             assert!(harmless_dds_message(m), "{m}");
         }
         for m in [
-            "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {0112ccdd99 EntityId::SEDP_BUILTIN_TOPIC_READER}, …",
+            "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {0112ccddccddeeff00112233 EntityId::SEDP_BUILTIN_TOPIC_READER}, …",
             "update_writer_proxy - QoS mismatch Reliability",
             "Inconsistent topic update from GUID {…}: type was: \"a\" new type: \"b\"",
             "send_to_locator: Message size = 3824 and more",

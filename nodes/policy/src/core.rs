@@ -300,7 +300,8 @@ mod tests {
             }
             let d = c.decide(&s, &p);
             assert!(d.command.fallback, "{field}");
-            assert!(d.problem.is_some_and(|w| w.contains(&format!("= {x}"))));
+            let want = format!("= {}", rlshap_sim::envelope::short(x));
+            assert!(d.problem.is_some_and(|w| w.contains(&want)), "{field}");
         }
         assert_eq!((c.implausible, c.fallbacks), (5, 5));
     }
