@@ -239,3 +239,64 @@ fn bad_payloads_are_errors() {
     )
     .is_err());
 }
+
+#[test]
+fn explanations_recorded_before_the_status_field_still_decode() {
+    /// `Explanation` as earlier versions wrote it (no `status`, `status_detail`).
+    #[derive(serde::Serialize)]
+    struct Old {
+        header: Header,
+        episode: u32,
+        step: u32,
+        method: String,
+        model_id: String,
+        feature_names: Vec<String>,
+        feature_values: Vec<f64>,
+        feature_values_normalized: Vec<f64>,
+        shap_values: Vec<f64>,
+        base_value: f64,
+        model_output: f64,
+        policy_action: f64,
+        additivity_residual: f64,
+        background_size: u32,
+        compute_time_ms: f64,
+    }
+    let old = encode(&Old {
+        header: header(1),
+        episode: 2,
+        step: 3,
+        method: "exact".into(),
+        model_id: "m".into(),
+        feature_names: vec!["velocity".into()],
+        feature_values: vec![4.0],
+        feature_values_normalized: vec![0.1],
+        shap_values: vec![0.5],
+        base_value: 0.25,
+        model_output: 0.75,
+        policy_action: 0.75,
+        additivity_residual: 0.0,
+        background_size: 9,
+        compute_time_ms: 1.5,
+    })
+    .unwrap();
+    let e = Explanation::decode_cdr(&old).unwrap();
+    assert_eq!(
+        (e.step, e.shap_values.clone(), e.compute_time_ms),
+        (3, vec![0.5], 1.5)
+    );
+    assert_eq!(
+        (e.status, e.status_detail.as_str()),
+        (Explanation::STATUS_OK, "")
+    );
+    // A current payload keeps its status; garbage is still an error.
+    let now = Explanation {
+        status: Explanation::STATUS_OUTSIDE_TRAINING_RANGE,
+        status_detail: "outside the training range: velocity = 41.2 m/s".into(),
+        ..e
+    };
+    assert_eq!(
+        Explanation::decode_cdr(&encode(&now).unwrap()).unwrap(),
+        now
+    );
+    assert!(Explanation::decode_cdr(&old[..old.len() / 2]).is_err());
+}

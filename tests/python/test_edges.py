@@ -268,7 +268,8 @@ def test_dds_problems_reach_the_log_and_diagnostics():
     w_state = DataWriter(dp, Topic(dp, "rt/longicontrol/vehicle_state", VehicleState, qos=best_effort),
                          qos=best_effort)
     diags = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray, qos=QOS), qos=QOS)
-    policy = subprocess.Popen([str(TARGET / "policy_node")], env=env(domain), stdout=subprocess.PIPE,
+    quiet_env = {k: v for k, v in env(domain).items() if k != "RUST_LOG"}  # the nodes' default levels
+    policy = subprocess.Popen([str(TARGET / "policy_node")], env=quiet_env, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     try:
         got = take_until(diags, lambda g: any(m[2].get("dds_problems") for m in messages(g)), 20)

@@ -370,11 +370,8 @@ mod tests {
             assert_eq!((f.name, f.value.to_bits()), (name, x.to_bits()));
         }
         for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            for i in 0..7 {
-                assert_eq!(
-                    implausible(e.check(&with(i, x), 150.0)).name,
-                    ACTOR_FEATURES[i].name()
-                );
+            for (i, f) in ACTOR_FEATURES.iter().enumerate() {
+                assert_eq!(implausible(e.check(&with(i, x), 150.0)).name, f.name());
             }
         }
         // A distance beyond the preview's horizon; a broken horizon.
