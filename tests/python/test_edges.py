@@ -19,7 +19,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from conftest import TARGET
-from ros_types import (AccelerationCommand, DiagnosticArray, Explanation, SpeedLimitPreview,
+from ros_types import (AccelerationCommand, DiagnosticArray, Explanation, Log, SpeedLimitPreview,
                        VehicleState)
 from test_dds_interop import CYCLONE_LOCALHOST, QOS, env, take_until
 
@@ -102,6 +102,7 @@ def test_policy_node_refuses_impossible_states_and_never_exits():
     w_prev = DataWriter(dp, Topic(dp, "rt/longicontrol/speed_limit_preview", SpeedLimitPreview, qos=QOS), qos=QOS)
     cmds = DataReader(dp, Topic(dp, "rt/longicontrol/acceleration_command", AccelerationCommand, qos=QOS), qos=QOS)
     diags = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray, qos=QOS), qos=QOS)
+    rosout = DataReader(dp, Topic(dp, "rt/rosout", Log, qos=QOS), qos=QOS)
     policy = subprocess.Popen([str(TARGET / "policy_node")], env=env(domain), stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     got, notes = [], []
@@ -134,6 +135,7 @@ def test_policy_node_refuses_impossible_states_and_never_exits():
         got += later
         time.sleep(1.5)  # the next periodic report carries the counters
         notes += messages(take_until(diags, lambda g: False, 0.5))
+        logs = take_until(rosout, lambda g: False, 0.2)
         assert policy.poll() is None, "policy_node must never exit on bad input"
     finally:
         policy.terminate()
@@ -174,6 +176,11 @@ def test_policy_node_refuses_impossible_states_and_never_exits():
     assert int(last["implausible_inputs"]) == n_bad and int(last["fallbacks"]) == n_bad
     assert int(last["outside_training_range"]) == 1
     assert int(last["state_jumps"]) == 3, last
+    # /rosout names the caller's file, function and line.
+    refused = [entry for entry in logs if "implausible input: velocity = -1e308" in entry.msg]
+    assert refused, [entry.msg for entry in logs][:5]
+    assert all(entry.file == "nodes/policy/src/lib.rs" and entry.function == "rlshap_policy_node::run"
+               and entry.line > 0 and entry.level == 40 for entry in refused), refused[0]
     # The log names the refused feature too.
     assert "implausible input: velocity = -1e308" in out, out[-3000:]
 
