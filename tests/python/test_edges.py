@@ -12,13 +12,14 @@ import subprocess
 import time
 
 import pytest
+from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from conftest import TARGET
-from ros_types import (AccelerationCommand, DiagnosticArray, Explanation, SpeedLimitPreview,
+from ros_types import (AccelerationCommand, DiagnosticArray, Explanation, Log, SpeedLimitPreview,
                        VehicleState)
 from test_dds_interop import CYCLONE_LOCALHOST, QOS, env, take_until
 
@@ -101,6 +102,7 @@ def test_policy_node_refuses_impossible_states_and_never_exits():
     w_prev = DataWriter(dp, Topic(dp, "rt/longicontrol/speed_limit_preview", SpeedLimitPreview, qos=QOS), qos=QOS)
     cmds = DataReader(dp, Topic(dp, "rt/longicontrol/acceleration_command", AccelerationCommand, qos=QOS), qos=QOS)
     diags = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray, qos=QOS), qos=QOS)
+    rosout = DataReader(dp, Topic(dp, "rt/rosout", Log, qos=QOS), qos=QOS)
     policy = subprocess.Popen([str(TARGET / "policy_node")], env=env(domain), stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     got, notes = [], []
@@ -133,6 +135,7 @@ def test_policy_node_refuses_impossible_states_and_never_exits():
         got += later
         time.sleep(1.5)  # the next periodic report carries the counters
         notes += messages(take_until(diags, lambda g: False, 0.5))
+        logs = take_until(rosout, lambda g: False, 0.2)
         assert policy.poll() is None, "policy_node must never exit on bad input"
     finally:
         policy.terminate()
@@ -173,6 +176,11 @@ def test_policy_node_refuses_impossible_states_and_never_exits():
     assert int(last["implausible_inputs"]) == n_bad and int(last["fallbacks"]) == n_bad
     assert int(last["outside_training_range"]) == 1
     assert int(last["state_jumps"]) == 3, last
+    # /rosout names the caller's file, function and line.
+    refused = [entry for entry in logs if "implausible input: velocity = -1e308" in entry.msg]
+    assert refused, [entry.msg for entry in logs][:5]
+    assert all(entry.file == "nodes/policy/src/lib.rs" and entry.function == "rlshap_policy_node::run"
+               and entry.line > 0 and entry.level == 40 for entry in refused), refused[0]
     # The log names the refused feature too.
     assert "implausible input: velocity = -1e308" in out, out[-3000:]
 
@@ -256,3 +264,28 @@ def test_explainer_node_explains_only_plausible_states_and_says_when_outside_tra
     last = notes[-1][2]
     assert int(last["state_jumps"]) == 2, last
     assert int(last["outside_training_range"]) == 1
+
+
+def test_dds_problems_reach_the_log_and_diagnostics():
+    """An incompatible QoS from a peer (a best-effort writer for a reliable reader) is a real
+    problem: policy_node logs it at WARN and /diagnostics carries it."""
+    domain = 77
+    dp = DomainParticipant(domain)
+    best_effort = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(10), Policy.Durability.Volatile)
+    w_state = DataWriter(dp, Topic(dp, "rt/longicontrol/vehicle_state", VehicleState, qos=best_effort),
+                         qos=best_effort)
+    diags = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray, qos=QOS), qos=QOS)
+    quiet_env = {k: v for k, v in env(domain).items() if k != "RUST_LOG"}  # the nodes' default levels
+    policy = subprocess.Popen([str(TARGET / "policy_node")], env=quiet_env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    try:
+        got = take_until(diags, lambda g: any(m[2].get("dds_problems") for m in messages(g)), 20)
+        w_state.write(state(0, 0))
+        assert policy.poll() is None
+    finally:
+        policy.terminate()
+        out, _ = policy.communicate(timeout=20)
+    noted = [m for m in messages(got) if m[2].get("dds_problems")]
+    assert noted, "a diagnostics report counts the DDS problem"
+    assert noted[0][0] == WARN and "QoS mismatch" in noted[0][1] + noted[0][2].get("dds_latest", ""), noted[0]
+    assert re.search(r"WARN .*QoS mismatch", out), out[-2000:]
