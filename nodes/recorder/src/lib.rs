@@ -53,7 +53,7 @@ pub struct Args {
     pub max_bag_duration: Option<f64>,
     /// On shutdown (SIGINT/SIGTERM), keep recording until every matched publisher of the
     /// recorded topics is gone (its node exited), or nothing arrived for this long (ms)...
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 1000)]
     pub quiet_ms: u64,
     /// ... or at most this long (seconds) after the signal.
     #[arg(long, default_value_t = 10.0)]
@@ -223,7 +223,12 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             // publishing. Stop when every publisher is gone, after a quiet spell (a publisher
             // that stays), or at the bound.
             let since = *stop_since.get_or_insert_with(Instant::now);
-            let writers: usize = subs.iter_mut().map(|s| s.remote_writers(&dp)).sum();
+            let matched: Vec<(String, usize)> = subs
+                .iter_mut()
+                .map(|s| (s.topic.clone(), s.remote_writers(&dp)))
+                .filter(|(_, n)| *n > 0)
+                .collect();
+            let writers: usize = matched.iter().map(|(_, n)| n).sum();
             let quiet_for = last_msg.max(since).elapsed();
             if writers == 0 {
                 final_drain = true;
@@ -236,7 +241,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             } else if since.elapsed() >= bound {
                 ros.log(
                     LogLevel::Warn,
-                    &format!("{writers} publishers still matched and sending {:.1} s after the stop signal: finishing the bag now", bound.as_secs_f64()),
+                    &format!("publishers still matched and sending {:.1} s after the stop signal ({matched:?}): finishing the bag now", bound.as_secs_f64()),
                 );
                 final_drain = true;
             }

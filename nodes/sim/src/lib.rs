@@ -215,6 +215,17 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             timeout.as_secs_f64(), io.ros.subscribers(&io.state), args.wait_subscribers, io.ros.publishers(&io.commands)
         ));
     }
+    if io
+        .explanations
+        .as_ref()
+        .is_some_and(|e| io.ros.publishers(e) == 0)
+    {
+        io.ros.log(
+            LogLevel::Warn,
+            "--explanation-lag: no explanation publisher matched; not waiting for explanations",
+        );
+        io.explanations = None;
+    }
     // Let the peers' side of the match settle before the first sample.
     std::thread::sleep(Duration::from_millis(300));
     io.ros.log(
