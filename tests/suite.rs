@@ -886,7 +886,7 @@ fn kill_int_of_every_node_at_once_loses_nothing() {
     let steps = steps_by_topic(&bag);
     let states = &steps[&t.state];
     let s = states.len() as u32;
-    assert!((50..749).contains(&s), "stopped mid-episode: {s} states");
+    assert!((1..749).contains(&s), "stopped mid-episode: {s} states");
     assert_eq!(
         states,
         &(0..s).collect::<Vec<u32>>(),

@@ -316,14 +316,32 @@ struct Unexplained {
     lag: usize,
     timeout: Duration,
     steps: std::collections::VecDeque<((u32, u32), Instant)>,
+    /// Explanations that came before their command was applied here: the explainer has the
+    /// command as soon as the policy publishes it, while this node may still hold it back.
+    early: std::collections::BTreeSet<(u32, u32)>,
 }
 
 impl Unexplained {
     fn receive(&mut self, io: &mut Io) {
         if let Some(e) = &mut io.explanations {
             for (x, _) in e.drain() {
-                self.steps.retain(|(k, _)| *k != (x.episode, x.step));
+                let key = (x.episode, x.step);
+                let before = self.steps.len();
+                self.steps.retain(|(k, _)| *k != key);
+                if self.steps.len() == before {
+                    self.early.insert(key);
+                    while self.early.len() > 4096 {
+                        self.early.pop_first();
+                    }
+                }
             }
+        }
+    }
+
+    /// The command of step `key` was applied: its explanation is now awaited.
+    fn applied(&mut self, key: (u32, u32)) {
+        if !self.early.remove(&key) {
+            self.steps.push_back((key, Instant::now()));
         }
     }
 
@@ -389,7 +407,7 @@ fn lockstep(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
             let key = core.key();
             current = core.apply(action);
             if let Some(u) = &mut unexplained {
-                u.steps.push_back(((key.episode, key.step), Instant::now()));
+                u.applied((key.episode, key.step));
             }
             io.publish(&current);
             if core.episode_over() {
