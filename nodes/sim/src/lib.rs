@@ -382,6 +382,7 @@ fn lockstep(io: &mut Io, core: &mut SimCore, args: &Args, shutdown: &Shutdown, n
             lag: lag as usize,
             timeout: Duration::from_millis(args.explanation_timeout_ms),
             steps: Default::default(),
+            early: Default::default(),
         });
     let mut current = core.outputs();
     io.publish(&current);
