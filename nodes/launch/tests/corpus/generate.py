@@ -84,6 +84,8 @@ def main():
         "python": platform.python_version(),
         "PyYAML": yaml.__version__,
         "lark": lark.__version__,
+        "ament_index_python": "the checkout in RLSHAP_AMENT_INDEX" if os.environ.get(jazzy_launch.AMENT_ENV_VAR)
+        else "tests/python/jazzy_launch.py's minimal module",
         "generated_by": "nodes/launch/tests/corpus/generate.py",
         "command": f"{jazzy_launch.ENV_VAR}=<checkout of ros2/launch> python nodes/launch/tests/corpus/generate.py",
     }
