@@ -2,7 +2,8 @@
 //! rcl reads them, and applied the way the rmw implementations apply them:
 //!
 //! - `ROS_AUTOMATIC_DISCOVERY_RANGE`: `SUBNET` (default: multicast on every interface),
-//!   `LOCALHOST` (this machine only: no multicast, only 127.0.0.1 advertised), `OFF` (no
+//!   `LOCALHOST` (this machine only: no multicast, only 127.0.0.1 advertised; with static
+//!   peers also the local address toward each peer, on which RustDDS then multicasts too), `OFF` (no
 //!   discovery, not even on this machine), `SYSTEM_DEFAULT` (RustDDS's own defaults, which are
 //!   those of `SUBNET`; static peers are not added, as with rmw_fastrtps).
 //! - `ROS_STATIC_PEERS`: `;`-separated IPv4 addresses or host names that are sent unicast

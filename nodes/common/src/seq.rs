@@ -22,6 +22,9 @@ pub enum Seen {
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct StepSeq {
     last: Option<StepKey>,
+    /// Whether the first step received must be step 0 of episode 0 (a subscriber that was up
+    /// before the run started); otherwise any first step is fine (one joining a run).
+    from_start: bool,
     /// Steps that never arrived (gaps within an episode, or a new episode not starting at 0).
     pub missed: u64,
     /// Steps received again.
@@ -37,10 +40,23 @@ impl StepSeq {
         StepSeq::default()
     }
 
+    /// A sequence that must begin at episode 0, step 0: the steps before the first one
+    /// received count as missed (a subscriber that was up before the run but learnt of the
+    /// publisher late, which on a lossy network can take seconds).
+    pub fn from_start() -> StepSeq {
+        StepSeq {
+            from_start: true,
+            ..StepSeq::default()
+        }
+    }
+
     /// Records one received step.
     pub fn observe(&mut self, key: StepKey) -> Seen {
         self.received += 1;
         let seen = match self.last {
+            None if self.from_start && (key.episode, key.step) != (0, 0) => {
+                Seen::Gap(u64::from(key.episode) + u64::from(key.step))
+            }
             None => Seen::Next,
             Some(l) if key == l => Seen::Repeat,
             Some(l) if key < l => Seen::OutOfOrder,
@@ -114,6 +130,12 @@ mod tests {
         let mut s = StepSeq::new();
         assert_eq!(s.observe(k(2, 130)), Seen::Next);
         assert_eq!(s.observe(k(2, 131)), Seen::Next);
+        assert_eq!(s.missed, 0);
+        let mut s = StepSeq::from_start();
+        assert_eq!(s.observe(k(0, 130)), Seen::Gap(130));
+        assert_eq!(s.missed, 130);
+        let mut s = StepSeq::from_start();
+        assert_eq!(s.observe(k(0, 0)), Seen::Next);
         assert_eq!(s.missed, 0);
     }
 }

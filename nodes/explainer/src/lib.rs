@@ -140,7 +140,13 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
 
     let (mut dropped, mut invalid, mut queued) = (0u64, 0u64, 0u64);
     // Steps that never arrived, per input topic (state, preview, command).
-    let mut seqs = [StepSeq::new(), StepSeq::new(), StepSeq::new()];
+    // It is up before the run starts (the launch file starts sim_node last): steps before the
+    // first one received count as missed too.
+    let mut seqs = [
+        StepSeq::from_start(),
+        StepSeq::from_start(),
+        StepSeq::from_start(),
+    ];
     let mut last_diag = Instant::now();
     let mut last_stamp = Time::default();
     while !shutdown.requested() {
