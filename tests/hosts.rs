@@ -327,8 +327,8 @@ impl Recorded {
         self.diagnostics
             .iter()
             .flat_map(|d| &d.status)
-            .filter(|s| s.name == node)
-            .last()
+            .rev()
+            .find(|s| s.name == node)
             .map(|s| {
                 s.values
                     .iter()
