@@ -71,7 +71,7 @@ pub fn own_participant(guid_prefix_hex: String, loopback_only: bool) {
 /// - "… Message size = N": RustDDS notes every datagram above 1500 bytes; UDP fragments or
 ///   (loopback) carries them, nothing is lost.
 /// - "No multicast joins succeeded for group …" with loopback-only networking
-///   (`RLSHAP_LOOPBACK=1`): the loopback interface has no multicast; discovery goes to the
+///   (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` or `OFF`): the loopback interface has no multicast; discovery goes to the
 ///   well-known unicast ports on 127.0.0.1 instead. Without loopback-only it is reported.
 /// - "leave_multicast_group: …": leaving the discovery multicast group when a participant is
 ///   dropped fails where the group was joined on another interface (loopback-only, network
