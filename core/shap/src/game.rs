@@ -66,6 +66,27 @@ pub trait Game: Sync {
     fn value_empty(&self) -> f64;
     /// `v(S)` for every mask; `parallel` spreads blocks of rows over the rayon pool.
     fn values(&self, x: &[f64], features: &[usize], masks: &[u64], parallel: bool) -> Vec<f64>;
+    /// `f(b_k)` of every background row (unweighted, background order).
+    fn background_values(&self) -> &[f64];
+    /// `f` at every hybrid row (unweighted, in order); `parallel` spreads blocks of rows over
+    /// the rayon pool. Rows of one background row should be consecutive (the network game
+    /// shares work between them).
+    fn eval_hybrids(
+        &self,
+        x: &[f64],
+        features: &[usize],
+        rows: &[Hybrid],
+        parallel: bool,
+    ) -> Vec<f64>;
+}
+
+/// One row of the single-baseline game of background row `k`: the row's values on the
+/// features of `keep` (bit `j` = `features[j]` of the active-feature list), `x`'s values on
+/// every other feature.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Hybrid {
+    pub k: u32,
+    pub keep: u64,
 }
 
 /// Default number of (coalition, background row) rows pushed through the network at once:
@@ -185,6 +206,39 @@ where
         }
     }
     v
+}
+
+/// Runs `eval` over rows `0..n` in blocks of `block_rows` (`eval(scratch, r0, r1, out)`) and
+/// returns every row's output in order; the parallel and the serial result are identical.
+pub(crate) fn eval_blocks<S, I, E>(
+    n: usize,
+    block_rows: usize,
+    parallel: bool,
+    init: I,
+    eval: E,
+) -> Vec<f64>
+where
+    S: Send,
+    I: Fn() -> S + Sync,
+    E: Fn(&mut S, usize, usize, &mut [f64]) + Sync,
+{
+    let block_rows = block_rows.max(1);
+    let mut out = vec![0.0; n];
+    if parallel {
+        out.par_chunks_mut(block_rows)
+            .enumerate()
+            .for_each_init(&init, |s, (b, o)| {
+                let r0 = b * block_rows;
+                eval(s, r0, r0 + o.len(), o);
+            });
+    } else {
+        let mut s = init();
+        for (b, o) in out.chunks_mut(block_rows).enumerate() {
+            let r0 = b * block_rows;
+            eval(&mut s, r0, r0 + o.len(), o);
+        }
+    }
+    out
 }
 
 /// The game of a dense network, with the first layer precomputed: for background row `k`,
@@ -315,6 +369,62 @@ impl<T: Scalar> MlpGame<T> {
         }
         activate(l1.activation, &mut cur[..rows * h1]);
         self.tail(cur, next, rows, out);
+    }
+
+    /// `z1(x)`, the first layer's pre-activation at the state.
+    fn z1_of(&self, xt: &[T]) -> Vec<T> {
+        let l1 = &self.net.layers[0];
+        let h1 = l1.n_out();
+        let w1 = l1.weight.as_slice();
+        let mut z = l1.bias.as_slice().to_vec();
+        for (i, &xi) in xt.iter().enumerate() {
+            axpy(xi, &w1[i * h1..(i + 1) * h1], &mut z);
+        }
+        z
+    }
+
+    /// Evaluates hybrid rows: layer 1 of a row is `z1(x)` plus one column update per kept
+    /// feature, or the background row's `z1(b_k)` plus one per other feature where `x` and
+    /// `b_k` differ, whichever takes fewer updates.
+    fn eval_hybrid_rows(
+        &self,
+        xt: &[T],
+        z1x: &[T],
+        features: &[usize],
+        rows: &[Hybrid],
+        bufs: &mut (Vec<T>, Vec<T>),
+        out: &mut [f64],
+    ) {
+        let m = self.net.n_inputs();
+        let l1 = &self.net.layers[0];
+        let h1 = l1.n_out();
+        let w1 = l1.weight.as_slice();
+        let (cur, next) = bufs;
+        for (h, z) in rows.iter().zip(cur.chunks_exact_mut(h1)) {
+            let kb = h.k as usize;
+            let b = &self.bg_t[kb * m..(kb + 1) * m];
+            let mut rest = 0u64;
+            for (j, &i) in features.iter().enumerate() {
+                if h.keep & (1 << j) == 0 && xt[i] != b[i] {
+                    rest |= 1 << j;
+                }
+            }
+            let (mut bits, from_x) = if h.keep.count_ones() <= rest.count_ones() {
+                z.copy_from_slice(z1x);
+                (h.keep, true)
+            } else {
+                z.copy_from_slice(&self.z1_bg[kb * h1..(kb + 1) * h1]);
+                (rest, false)
+            };
+            while bits != 0 {
+                let i = features[bits.trailing_zeros() as usize];
+                bits &= bits - 1;
+                let d = if from_x { b[i] - xt[i] } else { xt[i] - b[i] };
+                axpy(d, &w1[i * h1..(i + 1) * h1], z);
+            }
+        }
+        activate(l1.activation, &mut cur[..rows.len() * h1]);
+        self.tail(cur, next, rows.len(), out);
     }
 
     /// Rows `1..2^m − 1` of the subset table of every background row in `ks` (all coalitions
@@ -473,6 +583,29 @@ impl<T: Scalar> Game for MlpGame<T> {
     fn value_empty(&self) -> f64 {
         self.v_empty
     }
+    fn background_values(&self) -> &[f64] {
+        &self.f_bg
+    }
+    fn eval_hybrids(
+        &self,
+        x: &[f64],
+        features: &[usize],
+        rows: &[Hybrid],
+        parallel: bool,
+    ) -> Vec<f64> {
+        let xt: Vec<T> = x.iter().map(|&v| T::from_f64_lossy(v)).collect();
+        let z1x = self.z1_of(&xt);
+        let width = self.widest() * self.block_rows;
+        eval_blocks(
+            rows.len(),
+            self.block_rows,
+            parallel,
+            || (vec![T::zero(); width], vec![T::zero(); width]),
+            |bufs, r0, r1, out| {
+                self.eval_hybrid_rows(&xt, &z1x, features, &rows[r0..r1], bufs, out)
+            },
+        )
+    }
     fn values(&self, x: &[f64], features: &[usize], masks: &[u64], parallel: bool) -> Vec<f64> {
         let xt: Vec<T> = x.iter().map(|&v| T::from_f64_lossy(v)).collect();
         let h1 = self.net.layers[0].n_out();
@@ -545,6 +678,7 @@ pub(crate) fn dot<T: Scalar>(a: &[T], b: &[T]) -> T {
 pub struct ModelGame<M: Model> {
     model: M,
     bg: BackgroundSet,
+    f_bg: Vec<f64>,
     v_empty: f64,
     block_rows: usize,
 }
@@ -561,6 +695,7 @@ impl<M: Model> ModelGame<M> {
         Ok(ModelGame {
             model,
             bg: bg.clone(),
+            f_bg,
             v_empty,
             block_rows: DEFAULT_BLOCK_ROWS,
         })
@@ -585,6 +720,38 @@ impl<M: Model> Game for ModelGame<M> {
     }
     fn value_empty(&self) -> f64 {
         self.v_empty
+    }
+    fn background_values(&self) -> &[f64] {
+        &self.f_bg
+    }
+    fn eval_hybrids(
+        &self,
+        x: &[f64],
+        features: &[usize],
+        rows: &[Hybrid],
+        parallel: bool,
+    ) -> Vec<f64> {
+        let m = self.model.n_inputs();
+        let br = self.block_rows;
+        eval_blocks(
+            rows.len(),
+            br,
+            parallel,
+            || vec![0.0; br * m],
+            |buf, r0, r1, out| {
+                for (h, row) in rows[r0..r1].iter().zip(buf.chunks_exact_mut(m)) {
+                    row.copy_from_slice(x);
+                    let b = self.bg.row(h.k as usize);
+                    let mut bits = h.keep;
+                    while bits != 0 {
+                        let i = features[bits.trailing_zeros() as usize];
+                        bits &= bits - 1;
+                        row[i] = b[i];
+                    }
+                }
+                self.model.eval_batch(&buf[..(r1 - r0) * m], r1 - r0, out);
+            },
+        )
     }
     fn values(&self, x: &[f64], features: &[usize], masks: &[u64], parallel: bool) -> Vec<f64> {
         let m = self.model.n_inputs();
