@@ -4,10 +4,13 @@
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rlshap_msgs::{cdr, Explanation as ExplanationMsg, RosMsg};
+use rlshap_nn::model::ActorModel;
 use rlshap_nn::{Activation, Layer, Mlp};
 use rlshap_shap::{
     BackgroundSet, DeepExplainer, DeepScratch, ExactExplainer, Explainer, KernelExplainer,
 };
+use std::path::Path;
 use std::time::Instant;
 
 const M: usize = 7;
@@ -61,7 +64,54 @@ fn report(what: &str, reps: usize, f: impl FnMut()) {
     );
 }
 
-/// `timing [exact] [kernel] [deep] [route]` (default: all).
+/// The shipped actor, its stored background (normalized) and the normalized states of the
+/// explanations in `bags/paper_route`.
+fn driving_data() -> (Mlp<f32>, BackgroundSet, Vec<f64>) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let model =
+        ActorModel::load(&root.join("models/ddpg_longicontrol.safetensors")).expect("model");
+    let m = model.n_inputs();
+    let stored = model.background.as_ref().expect("stored background");
+    let mut rows = vec![0.0; stored.states.len()];
+    for (r, o) in stored.states.chunks_exact(m).zip(rows.chunks_exact_mut(m)) {
+        model.normalize(r, o);
+    }
+    let bg = BackgroundSet::new(m, rows, stored.weights.clone()).expect("bg");
+    let bag = rlshap_bag::Bag::open(&root.join("bags/paper_route")).expect("bag");
+    let mut states: Vec<(u32, Vec<f64>)> = bag
+        .messages()
+        .expect("messages")
+        .iter()
+        .filter(|m| m.type_name == ExplanationMsg::TYPE_NAME)
+        .map(|m| {
+            let e: ExplanationMsg = cdr::decode(&m.data).expect("explanation");
+            (e.step, e.feature_values_normalized)
+        })
+        .collect();
+    states.sort_by_key(|r| r.0);
+    (
+        model.actor,
+        bg,
+        states.into_iter().flat_map(|r| r.1).collect(),
+    )
+}
+
+/// Seconds per state of explaining all `states` once, one thread.
+fn per_state(e: &dyn Explainer, states: &[f64]) -> f64 {
+    let n = states.len() / e.n_features();
+    let t = Instant::now();
+    std::hint::black_box(e.explain_many(states, false).expect("explain"));
+    t.elapsed().as_secs_f64() / n as f64
+}
+
+/// Median of `reps` values of `f`.
+fn median(reps: usize, mut f: impl FnMut() -> f64) -> f64 {
+    let mut v: Vec<f64> = (0..reps).map(|_| f()).collect();
+    v.sort_by(f64::total_cmp);
+    v[reps / 2]
+}
+
+/// `timing [exact] [plain] [driving] [kernel] [deep] [route]` (default: all).
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let want = |w: &str| args.is_empty() || args.iter().any(|a| a == w);
@@ -98,6 +148,65 @@ fn main() {
         report("exact f64 all cores (coalitions)", 20, || {
             std::hint::black_box(e.explain(&x).expect("x"));
         });
+    }
+    if want("plain") {
+        // The reduced and the plain enumeration, interleaved, on uniform states.
+        let states = rows(5, 20);
+        let red = ExactExplainer::new(&net32, &bg).expect("e");
+        let plain = ExactExplainer::new(&net32, &bg)
+            .expect("e")
+            .with_reduction(false);
+        let nostable = ExactExplainer::new(&net32, &bg)
+            .expect("e")
+            .with_stable_units(false);
+        if let Ok(v) = std::env::var("TIMING_VARIANT") {
+            // One variant only (for `perf stat`): reduced | nostable | plain.
+            let e = match v.as_str() {
+                "plain" => &plain,
+                "nostable" => &nostable,
+                _ => &red,
+            };
+            let t = median(7, || per_state(e, &states));
+            println!("uniform {v}: {:.3} ms/state", t * 1e3);
+            return;
+        }
+        let r = median(7, || per_state(&red, &states));
+        let p = median(7, || per_state(&plain, &states));
+        let q = median(7, || per_state(&nostable, &states));
+        println!(
+            "uniform, 20 states, f32 1core ({}): reduced {:.3} ms/state, without stable units \
+             {:.3}, plain {:.3} ms/state; reduced/plain {:.3}",
+            rlshap_nn::gemm::kernel_name(),
+            r * 1e3,
+            q * 1e3,
+            p * 1e3,
+            r / p
+        );
+    }
+    if want("driving") {
+        let (actor, bg, states) = driving_data();
+        let n = states.len() / actor.n_inputs();
+        let red = ExactExplainer::new(&actor, &bg).expect("e");
+        let plain = ExactExplainer::new(&actor, &bg)
+            .expect("e")
+            .with_reduction(false);
+        let nostable = ExactExplainer::new(&actor, &bg)
+            .expect("e")
+            .with_stable_units(false);
+        let r = median(5, || per_state(&red, &states));
+        let p = median(3, || per_state(&plain, &states));
+        let q = median(3, || per_state(&nostable, &states));
+        println!(
+            "driving data (bags/paper_route, {n} states, shipped background K = {}), f32 1core \
+             ({}): reduced {:.3} ms/state, without stable units {:.3}, plain {:.3} ms/state; \
+             reduced/plain {:.3}",
+            bg.len(),
+            rlshap_nn::gemm::kernel_name(),
+            r * 1e3,
+            q * 1e3,
+            p * 1e3,
+            r / p
+        );
     }
     if want("kernel") {
         let e = ExactExplainer::new(&net32, &bg).expect("e");

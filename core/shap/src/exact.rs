@@ -46,6 +46,12 @@ impl<T: Scalar> ExactExplainer<MlpGame<T>> {
         Self::new(net, &BackgroundSet::single(reference)?)
     }
 
+    /// Linearize the first layer's stable units (default on; see [`MlpGame::with_stable_units`]).
+    pub fn with_stable_units(mut self, on: bool) -> Self {
+        self.game = self.game.with_stable_units(on);
+        self
+    }
+
     /// Rows per block pushed through the hidden layers (see [`MlpGame::with_block_rows`]).
     pub fn with_block_rows(mut self, rows: usize) -> Self {
         self.game = self.game.with_block_rows(rows);

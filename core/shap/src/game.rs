@@ -260,6 +260,7 @@ pub struct MlpGame<T: Scalar> {
     v_empty: f64,
     block_rows: usize,
     use_table: bool,
+    use_groups: bool,
 }
 
 impl<T: Scalar> MlpGame<T> {
@@ -302,6 +303,7 @@ impl<T: Scalar> MlpGame<T> {
             v_empty,
             block_rows: DEFAULT_BLOCK_ROWS,
             use_table: true,
+            use_groups: true,
         })
     }
 
@@ -309,6 +311,13 @@ impl<T: Scalar> MlpGame<T> {
     /// benchmarks of the two paths).
     pub fn with_subset_table(mut self, on: bool) -> Self {
         self.use_table = on;
+        self
+    }
+
+    /// Off: evaluate hybrid rows without linearizing the stable first-layer units (see
+    /// [`Self::eval_group`]; for tests and benchmarks).
+    pub fn with_stable_units(mut self, on: bool) -> Self {
+        self.use_groups = on;
         self
     }
 
@@ -427,6 +436,192 @@ impl<T: Scalar> MlpGame<T> {
         self.tail(cur, next, rows.len(), out);
     }
 
+    /// Whether the group path ([`Self::eval_group`]) applies: a ReLU first layer feeding a
+    /// second layer.
+    fn groups_apply(&self) -> bool {
+        self.net.layers.len() >= 2 && self.net.layers[0].activation == Activation::Relu
+    }
+
+    /// Hybrid rows of one background row `k` (all `rows[..].k` equal), with the first layer's
+    /// *stable* units linearized. Every such row is `x` with some of the features `D` where
+    /// `b_k` differs from `x` set to `b_k`'s values, so its first-layer pre-activation is
+    /// `z1(x) + Σ_{i ∈ kept} e_i` with `e_i = (b_ki − x_i)·W1[:, i]`, and unit `u` ranges over
+    /// `[z1(x)_u + Σ_i min(0, e_iu), z1(x)_u + Σ_i max(0, e_iu)]` on all of them. A unit whose
+    /// range is `≥ 0` passes its pre-activation through the ReLU unchanged, so its contribution
+    /// to layer 2, `W2[u, :]·z1_u`, is affine in the kept set: `A + Σ_{i ∈ kept} B_i` with `A`,
+    /// `B_i` computed once for the group; a unit with range `≤ 0` contributes nothing. Only the
+    /// remaining *mixed* units go through the layer-2 product, which shrinks its depth from H1
+    /// to their number (about half for the actor). Mathematically the same values as
+    /// [`Self::eval_hybrid_rows`]; the rounding differs.
+    #[allow(clippy::too_many_arguments)]
+    fn eval_group(
+        &self,
+        xt: &[T],
+        z1x: &[T],
+        features: &[usize],
+        rows: &[Hybrid],
+        g: &mut GroupScratch<T>,
+        out: &mut [f64],
+    ) {
+        let m = self.net.n_inputs();
+        let l1 = &self.net.layers[0];
+        let l2 = &self.net.layers[1];
+        let (h1, n2) = (l1.n_out(), l2.n_out());
+        let w1 = l1.weight.as_slice();
+        let w2 = l2.weight.as_slice();
+        let kb = rows[0].k as usize;
+        let b = &self.bg_t[kb * m..(kb + 1) * m];
+        // The differing features: bit j of a row's `keep` is input `features[j]`; `slot[j]` is
+        // its index among the differing ones (or none).
+        let mut slot = [usize::MAX; 64];
+        let mut diff: Vec<usize> = Vec::new();
+        for (j, &i) in features.iter().enumerate() {
+            if xt[i] != b[i] {
+                slot[j] = diff.len();
+                diff.push(i);
+            }
+        }
+        let d = diff.len();
+        let zero = T::zero();
+        // lin: row 0 = z1(x), row 1 + t = e_t, both only on the stable positive units (zero
+        // elsewhere); the units' ranges decide which units are which.
+        g.lin.clear();
+        g.lin.resize((1 + d) * h1, zero);
+        for (t, &i) in diff.iter().enumerate() {
+            let col = &w1[i * h1..(i + 1) * h1];
+            let delta = b[i] - xt[i];
+            for (e, &w) in g.lin[(1 + t) * h1..(2 + t) * h1].iter_mut().zip(col) {
+                *e = delta * w;
+            }
+        }
+        g.lo.clear();
+        g.lo.extend_from_slice(z1x);
+        g.hi.clear();
+        g.hi.extend_from_slice(z1x);
+        for t in 0..d {
+            let e = &g.lin[(1 + t) * h1..(2 + t) * h1];
+            for ((lo, hi), &v) in g.lo.iter_mut().zip(g.hi.iter_mut()).zip(e) {
+                *lo += if v < zero { v } else { zero };
+                *hi += if v > zero { v } else { zero };
+            }
+        }
+        g.mixed.clear();
+        for u in 0..h1 {
+            if g.lo[u] >= zero {
+                g.lin[u] = z1x[u];
+                continue;
+            }
+            if g.hi[u] > zero {
+                g.mixed.push(u);
+            }
+            for t in 0..=d {
+                g.lin[t * h1 + u] = zero;
+            }
+        }
+        let nx = g.mixed.len();
+        // The mixed units' e_t (`ex`, d × nx) and layer-2 weights (`wg`, nx × n2); their
+        // e_t entries were zeroed in `lin`, so they are recomputed here.
+        g.ex.clear();
+        for &i in &diff {
+            let delta = b[i] - xt[i];
+            g.ex.extend(g.mixed.iter().map(|&u| delta * w1[i * h1 + u]));
+        }
+        g.wg.clear();
+        for &u in &g.mixed {
+            g.wg.extend_from_slice(&w2[u * n2..(u + 1) * n2]);
+        }
+        // ab: row 0 = A = b2 + W2ᵀ·z1(x) over the stable units, row 1 + t = B_t = W2ᵀ·e_t.
+        g.ab.clear();
+        g.ab.resize((1 + d) * n2, zero);
+        T::gemm(
+            1 + d,
+            n2,
+            h1,
+            T::one(),
+            &g.lin,
+            false,
+            w2,
+            false,
+            zero,
+            &mut g.ab,
+        );
+        for (a, &bias) in g.ab[..n2].iter_mut().zip(l2.bias.as_slice()) {
+            *a += bias;
+        }
+        // Per row: its kept differing features as a 0/1 row `uk` (d columns).
+        let n = rows.len();
+        g.uk.clear();
+        g.uk.resize(n * d.max(1), zero);
+        for (r, hy) in rows.iter().enumerate() {
+            let mut bits = hy.keep;
+            while bits != 0 {
+                let j = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if slot[j] != usize::MAX {
+                    g.uk[r * d + slot[j]] = T::one();
+                }
+            }
+        }
+        // h = relu(z1(x)[mixed] + uk·ex); c = A + uk·B + h·wg.
+        g.h.resize(n * nx.max(1), zero);
+        g.c.resize(n * n2, zero);
+        g.zx.clear();
+        g.zx.extend(g.mixed.iter().map(|&u| z1x[u]));
+        if nx > 0 {
+            for h in g.h.chunks_exact_mut(nx).take(n) {
+                h.copy_from_slice(&g.zx);
+            }
+        }
+        for c in g.c.chunks_exact_mut(n2).take(n) {
+            c.copy_from_slice(&g.ab[..n2]);
+        }
+        if d > 0 {
+            if nx > 0 {
+                T::gemm(
+                    n,
+                    nx,
+                    d,
+                    T::one(),
+                    &g.uk,
+                    false,
+                    &g.ex,
+                    false,
+                    T::one(),
+                    &mut g.h,
+                );
+            }
+            T::gemm(
+                n,
+                n2,
+                d,
+                T::one(),
+                &g.uk,
+                false,
+                &g.ab[n2..],
+                false,
+                T::one(),
+                &mut g.c,
+            );
+        }
+        if nx > 0 {
+            activate(Activation::Relu, &mut g.h[..n * nx]);
+            T::gemm(
+                n,
+                n2,
+                nx,
+                T::one(),
+                &g.h[..n * nx],
+                false,
+                &g.wg,
+                false,
+                T::one(),
+                &mut g.c[..n * n2],
+            );
+        }
+        activate(l2.activation, &mut g.c[..n * n2]);
+        self.tail_from(2, &mut g.c, &mut g.next, n, out);
+    }
+
     /// Rows `1..2^m − 1` of the subset table of every background row in `ks` (all coalitions
     /// but ∅ and the full set, in mask order): a row's layer-1 pre-activation is its parent's
     /// (the mask without its highest bit) plus one column update, the same sums in the same
@@ -473,9 +668,21 @@ impl<T: Scalar> MlpGame<T> {
 
     /// Layers 2.. of `rows` rows whose layer-1 activations are in `cur`; `f` into `out`.
     fn tail(&self, cur: &mut Vec<T>, next: &mut Vec<T>, rows: usize, out: &mut [f64]) {
+        self.tail_from(1, cur, next, rows, out);
+    }
+
+    /// Layers `first..` of `rows` rows whose layer-`first − 1` activations are in `cur`.
+    fn tail_from(
+        &self,
+        first: usize,
+        cur: &mut Vec<T>,
+        next: &mut Vec<T>,
+        rows: usize,
+        out: &mut [f64],
+    ) {
         let n_layers = self.net.layers.len();
-        let mut width = self.net.layers[0].n_out();
-        for (l, layer) in self.net.layers.iter().enumerate().skip(1) {
+        let mut width = self.net.layers[first - 1].n_out();
+        for (l, layer) in self.net.layers.iter().enumerate().skip(first) {
             let n_out = layer.n_out();
             if l + 1 == n_layers && n_out == 1 {
                 // Scalar output: one fused dot product per row.
@@ -485,6 +692,9 @@ impl<T: Scalar> MlpGame<T> {
                     *o = layer.activation.apply(b + dot(a, w)).to_f64();
                 }
                 return;
+            }
+            if next.len() < rows * n_out {
+                next.resize(rows * n_out, T::zero());
             }
             for r in next.chunks_exact_mut(n_out).take(rows) {
                 r.copy_from_slice(layer.bias.as_slice());
@@ -559,6 +769,27 @@ impl<T: Scalar> MlpGame<T> {
     }
 }
 
+/// Fewest rows of one background row for which [`MlpGame::eval_group`] pays for its set-up
+/// (about `1 + d` rank-one updates of layer 2's weights).
+const GROUP_MIN_ROWS: usize = 16;
+
+/// Buffers of the group path.
+#[derive(Default)]
+struct GroupScratch<T> {
+    lin: Vec<T>,
+    lo: Vec<T>,
+    hi: Vec<T>,
+    zx: Vec<T>,
+    mixed: Vec<usize>,
+    ab: Vec<T>,
+    wg: Vec<T>,
+    ex: Vec<T>,
+    uk: Vec<T>,
+    h: Vec<T>,
+    c: Vec<T>,
+    next: Vec<T>,
+}
+
 /// Buffers of the subset-table path.
 struct TableScratch<T> {
     cur: Vec<T>,
@@ -595,16 +826,68 @@ impl<T: Scalar> Game for MlpGame<T> {
     ) -> Vec<f64> {
         let xt: Vec<T> = x.iter().map(|&v| T::from_f64_lossy(v)).collect();
         let z1x = self.z1_of(&xt);
-        let width = self.widest() * self.block_rows;
-        eval_blocks(
-            rows.len(),
-            self.block_rows,
-            parallel,
-            || (vec![T::zero(); width], vec![T::zero(); width]),
-            |bufs, r0, r1, out| {
-                self.eval_hybrid_rows(&xt, &z1x, features, &rows[r0..r1], bufs, out)
-            },
-        )
+        // Units of work, contiguous in `rows`: a long run of one background row (group path),
+        // or consecutive short runs (plain path), each at most `block_rows` rows.
+        let br = self.block_rows;
+        let groups = self.use_groups && self.groups_apply();
+        let mut units: Vec<(usize, usize, bool)> = Vec::new();
+        let mut i = 0;
+        while i < rows.len() {
+            let mut j = i + 1;
+            while j < rows.len() && rows[j].k == rows[i].k {
+                j += 1;
+            }
+            if groups && j - i >= GROUP_MIN_ROWS.min(br) {
+                let mut a = i;
+                while a < j {
+                    let e = j.min(a + br.max(GROUP_MIN_ROWS));
+                    units.push((a, e, true));
+                    a = e;
+                }
+            } else {
+                match units.last_mut() {
+                    Some((s0, e, false)) if *e == i && j - *s0 <= br => *e = j,
+                    _ => units.push((i, j, false)),
+                }
+            }
+            i = j;
+        }
+        let mut out = vec![0.0; rows.len()];
+        let mut slices: Vec<((usize, usize, bool), &mut [f64])> = Vec::with_capacity(units.len());
+        let mut rest: &mut [f64] = &mut out;
+        for &u in &units {
+            let (head, tail) = rest.split_at_mut(u.1 - u.0);
+            slices.push((u, head));
+            rest = tail;
+        }
+        let width = self.widest() * br;
+        let init = || {
+            (
+                (vec![T::zero(); width], vec![T::zero(); width]),
+                GroupScratch::<T>::default(),
+            )
+        };
+        let run = |(bufs, g): &mut ((Vec<T>, Vec<T>), GroupScratch<T>),
+                   ((a, e, group), o): ((usize, usize, bool), &mut [f64])| {
+            if group {
+                self.eval_group(&xt, &z1x, features, &rows[a..e], g, o);
+            } else {
+                // Short runs may together exceed one block: split.
+                for (c, oc) in (a..e).step_by(br).zip(o.chunks_mut(br)) {
+                    let ce = e.min(c + br);
+                    self.eval_hybrid_rows(&xt, &z1x, features, &rows[c..ce], bufs, oc);
+                }
+            }
+        };
+        if parallel {
+            slices.into_par_iter().for_each_init(init, run);
+        } else {
+            let mut s = init();
+            for u in slices {
+                run(&mut s, u);
+            }
+        }
+        out
     }
     fn values(&self, x: &[f64], features: &[usize], masks: &[u64], parallel: bool) -> Vec<f64> {
         let xt: Vec<T> = x.iter().map(|&v| T::from_f64_lossy(v)).collect();
