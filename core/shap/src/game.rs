@@ -506,9 +506,9 @@ impl<T: Scalar> MlpGame<T> {
             }
         }
         g.mixed.clear();
-        for u in 0..h1 {
+        for (u, &zu) in z1x.iter().enumerate().take(h1) {
             if g.lo[u] >= zero {
-                g.lin[u] = z1x[u];
+                g.lin[u] = zu;
                 continue;
             }
             if g.hi[u] > zero {
@@ -769,6 +769,9 @@ impl<T: Scalar> MlpGame<T> {
     }
 }
 
+/// A unit of work of [`MlpGame::eval_hybrids`]: rows `start..end`, by the group path or not.
+type Unit = (usize, usize, bool);
+
 /// Fewest rows of one background row for which [`MlpGame::eval_group`] pays for its set-up
 /// (about `1 + d` rank-one updates of layer 2's weights).
 const GROUP_MIN_ROWS: usize = 16;
@@ -830,7 +833,7 @@ impl<T: Scalar> Game for MlpGame<T> {
         // or consecutive short runs (plain path), each at most `block_rows` rows.
         let br = self.block_rows;
         let groups = self.use_groups && self.groups_apply();
-        let mut units: Vec<(usize, usize, bool)> = Vec::new();
+        let mut units: Vec<Unit> = Vec::new();
         let mut i = 0;
         while i < rows.len() {
             let mut j = i + 1;
@@ -853,7 +856,7 @@ impl<T: Scalar> Game for MlpGame<T> {
             i = j;
         }
         let mut out = vec![0.0; rows.len()];
-        let mut slices: Vec<((usize, usize, bool), &mut [f64])> = Vec::with_capacity(units.len());
+        let mut slices: Vec<(Unit, &mut [f64])> = Vec::with_capacity(units.len());
         let mut rest: &mut [f64] = &mut out;
         for &u in &units {
             let (head, tail) = rest.split_at_mut(u.1 - u.0);
@@ -868,7 +871,7 @@ impl<T: Scalar> Game for MlpGame<T> {
             )
         };
         let run = |(bufs, g): &mut ((Vec<T>, Vec<T>), GroupScratch<T>),
-                   ((a, e, group), o): ((usize, usize, bool), &mut [f64])| {
+                   ((a, e, group), o): (Unit, &mut [f64])| {
             if group {
                 self.eval_group(&xt, &z1x, features, &rows[a..e], g, o);
             } else {

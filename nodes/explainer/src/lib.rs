@@ -4,8 +4,9 @@
 //! reported on `/diagnostics`.
 
 pub mod core;
+pub mod pool;
 
-use crate::core::{explain, Input, Job, Joined};
+use crate::core::{Input, Job, Joined};
 use anyhow::Result;
 use clap::Parser;
 use rlshap_msgs::{
@@ -42,9 +43,14 @@ pub struct Args {
     /// Kernel SHAP: coalition samples per state.
     #[arg(long, default_value_t = 2048)]
     pub samples: usize,
-    /// Use both cores for one explanation.
+    /// Use all cores for one explanation when it is the only step waiting and the other
+    /// workers are idle (the realtime case).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub parallel: bool,
+    /// Worker threads explaining queued steps side by side, one state each [default: one per
+    /// core].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub workers: Option<u64>,
     /// Steps waiting to be explained at most; beyond, steps are dropped and counted.
     #[arg(long, default_value_t = 4096, value_parser = clap::value_parser!(u64).range(1..))]
     pub queue: u64,
@@ -65,14 +71,30 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .filter(|p| !p.is_empty())
             .map(std::path::Path::new),
     )?;
-    let explainer = build(
+    let serial = build(
         args.method,
         &model,
         &bg,
         args.precision,
         args.samples,
-        args.parallel,
+        false,
     )?;
+    let parallel = if args.parallel {
+        Some(build(
+            args.method,
+            &model,
+            &bg,
+            args.precision,
+            args.samples,
+            true,
+        )?)
+    } else {
+        None
+    };
+    let workers = args.workers.map_or_else(
+        || std::thread::available_parallelism().map_or(1, |n| n.get()),
+        |n| n as usize,
+    );
     let mut joined = Joined::new(&model, 256)?;
     let model_id = model.model_id();
 
@@ -102,40 +124,23 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let (tx, rx) = sync_channel::<Job>(args.queue as usize);
     let published = Arc::new(AtomicU64::new(0));
     let failed = Arc::new(AtomicU64::new(0));
-    let worker = {
-        let (published, failed) = (Arc::clone(&published), Arc::clone(&failed));
-        let (method, bg_len, model_id) = (args.method.name(), bg.len(), model_id.clone());
-        let model = model.clone();
-        let drain = Duration::from_secs_f64(args.drain_timeout_s.max(0.0));
-        let shutdown = shutdown.clone();
-        std::thread::Builder::new()
-            .name("explain".into())
-            .spawn(move || {
-                let mut stop_at: Option<Instant> = None;
-                for job in rx {
-                    if shutdown.requested() {
-                        let t = *stop_at.get_or_insert_with(|| Instant::now() + drain);
-                        if Instant::now() > t {
-                            break;
-                        }
-                    }
-                    match explain(explainer.as_ref(), &model, method, &model_id, bg_len, &job) {
-                        Ok(m) => match out.publish(m) {
-                            Ok(()) => {
-                                published.fetch_add(1, Ordering::Relaxed);
-                            }
-                            Err(e) => tracing::warn!("explanation publish failed: {e:?}"),
-                        },
-                        Err(e) => {
-                            failed.fetch_add(1, Ordering::Relaxed);
-                            tracing::warn!("{e}");
-                        }
-                    }
-                }
-                // Let reliable samples reach their readers before the publisher goes away.
-                std::thread::sleep(Duration::from_millis(300));
-            })?
-    };
+    let workers = pool::spawn(
+        pool::PoolConfig {
+            workers,
+            serial,
+            parallel,
+            model: model.clone(),
+            method: args.method.name(),
+            model_id: model_id.clone(),
+            background_size: bg.len(),
+            publish: move |m| out.publish(m).map_err(|e| format!("{e:?}")),
+            published: Arc::clone(&published),
+            failed: Arc::clone(&failed),
+            drain: Duration::from_secs_f64(args.drain_timeout_s.max(0.0)),
+            shutdown: shutdown.clone(),
+        },
+        rx,
+    )?;
 
     let (mut dropped, mut invalid, mut queued) = (0u64, 0u64, 0u64);
     let mut last_diag = Instant::now();
@@ -202,7 +207,9 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         }
     }
     drop(tx);
-    let _ = worker.join();
+    for w in workers {
+        let _ = w.join();
+    }
     ros.log(
         LogLevel::Info,
         &format!(
