@@ -111,9 +111,13 @@ fn median(reps: usize, mut f: impl FnMut() -> f64) -> f64 {
     v[reps / 2]
 }
 
-/// `timing [exact] [plain] [driving] [kernel] [deep] [route]` (default: all).
+/// `timing [exact] [plain] [driving] [peers] [cores] [kernel] [deep] [route]` (default: all);
+/// `RLSHAP_SIMD=off` switches the AVX-512 kernels off (the path of CPUs without AVX-512).
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if std::env::var("RLSHAP_SIMD").is_ok_and(|v| v == "off") {
+        rlshap_nn::gemm::set_simd_kernels(false);
+    }
     let want = |w: &str| args.is_empty() || args.iter().any(|a| a == w);
     let net = actor(1);
     let net32 = net.cast::<f32>();
@@ -206,6 +210,89 @@ fn main() {
             q * 1e3,
             p * 1e3,
             r / p
+        );
+    }
+    if want("peers") {
+        // The workload of bench/peers/peers.py: the shipped actor, 20 uniform states against a
+        // uniform K = 100 background, and every 5th driving state against the stored one.
+        let (actor, stored, driving) = driving_data();
+        let m = actor.n_inputs();
+        let uni_bg = BackgroundSet::new(m, rows(12, K), None).expect("bg");
+        let uni_states = rows(13, 20);
+        let driving: Vec<f64> = driving
+            .chunks_exact(m)
+            .step_by(5)
+            .flatten()
+            .copied()
+            .collect();
+        for (name, states, bg) in [
+            ("uniform", &uni_states, &uni_bg),
+            ("driving", &driving, &stored),
+        ] {
+            let e = ExactExplainer::new(&actor, bg).expect("e");
+            let plain = ExactExplainer::new(&actor, bg)
+                .expect("e")
+                .with_reduction(false);
+            let mut runs = Vec::new();
+            let mut plain_runs = Vec::new();
+            for _ in 0..5 {
+                runs.push(per_state(&e, states) * 1e3);
+                plain_runs.push(per_state(&plain, states) * 1e3);
+            }
+            let med = |v: &mut Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            println!(
+                "peers {name}: {} states, K = {}, f32 1core ({}): exact {:.2} ms/state \
+                 (plain enumeration {:.2})",
+                states.len() / m,
+                bg.len(),
+                rlshap_nn::gemm::kernel_name(),
+                med(&mut runs),
+                med(&mut plain_runs)
+            );
+        }
+    }
+    if want("cores") {
+        // What explainer_node's worker pool chooses between, on the driving data: a backlog
+        // explained one state per core (states in parallel, serial explainers) or one state at
+        // a time with its coalitions on all cores; and the latency of a lone state both ways.
+        let (actor, bg, states) = driving_data();
+        let m = actor.n_inputs();
+        let serial = ExactExplainer::new(&actor, &bg).expect("e");
+        let par = ExactExplainer::new(&actor, &bg)
+            .expect("e")
+            .with_parallel(true);
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        let n = states.len() / m;
+        let t = median(3, || {
+            let t = Instant::now();
+            std::hint::black_box(serial.explain_many(&states, true).expect("x"));
+            t.elapsed().as_secs_f64()
+        });
+        let u = median(3, || {
+            let t = Instant::now();
+            std::hint::black_box(par.explain_many(&states, false).expect("x"));
+            t.elapsed().as_secs_f64()
+        });
+        println!(
+            "backlog of {n} driving states on {cores} cores: one state per core {:.2} s, \
+             coalitions on all cores {:.2} s",
+            t, u
+        );
+        let few: Vec<f64> = states
+            .chunks_exact(m)
+            .step_by(10)
+            .flatten()
+            .copied()
+            .collect();
+        let a = median(5, || per_state(&serial, &few));
+        let b = median(5, || per_state(&par, &few));
+        println!(
+            "lone state latency: one core {:.2} ms, coalitions on {cores} cores {:.2} ms",
+            a * 1e3,
+            b * 1e3
         );
     }
     if want("kernel") {

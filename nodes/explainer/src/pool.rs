@@ -210,3 +210,85 @@ where
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rlshap_msgs::{AccelerationCommand, VehicleState};
+    use rlshap_node::explain::{background, build, Method, Precision};
+    use std::sync::mpsc::sync_channel;
+
+    /// A backlog of steps explained by two workers is published in queue order, with the
+    /// values one worker gives, and every step exactly once.
+    #[test]
+    fn two_workers_publish_in_queue_order_with_serial_values() {
+        let model = rlshap_node::model::load(None).unwrap();
+        let bg = background(&model, None).unwrap();
+        let make = |parallel| build(Method::Exact, &model, &bg, Precision::F32, 0, parallel);
+        let m = model.n_inputs();
+        let jobs: Vec<Job> = (0..24u32)
+            .map(|step| {
+                let b = bg.row(step as usize % bg.len());
+                // Normalized background rows, slightly moved, back in raw units.
+                let raw: Vec<f64> = (0..m)
+                    .map(|i| {
+                        let (lo, hi) = (model.input_min[i], model.input_max[i]);
+                        lo + (b[i] * 0.9 + 0.05 * (step % 3) as f64) * (hi - lo)
+                    })
+                    .collect();
+                Job {
+                    state: VehicleState {
+                        step,
+                        ..Default::default()
+                    },
+                    command: AccelerationCommand {
+                        step,
+                        ..Default::default()
+                    },
+                    raw,
+                    ready_at: Instant::now(),
+                }
+            })
+            .collect();
+        let (tx, rx) = sync_channel(64);
+        for j in &jobs {
+            tx.send(j.clone()).unwrap();
+        }
+        drop(tx);
+        let got = Arc::new(Mutex::new(Vec::new()));
+        let sink = Arc::clone(&got);
+        let handles = spawn(
+            PoolConfig {
+                workers: 2,
+                serial: make(false).unwrap(),
+                parallel: Some(make(true).unwrap()),
+                model: model.clone(),
+                method: "exact",
+                model_id: "id".into(),
+                background_size: bg.len(),
+                publish: move |e: Explanation| {
+                    sink.lock().unwrap().push(e);
+                    Ok(())
+                },
+                published: Arc::new(AtomicU64::new(0)),
+                failed: Arc::new(AtomicU64::new(0)),
+                drain: Duration::from_secs(60),
+                shutdown: Shutdown::manual(),
+            },
+            rx,
+        )
+        .unwrap();
+        for h in handles {
+            h.join().unwrap();
+        }
+        let got = got.lock().unwrap();
+        let steps: Vec<u32> = got.iter().map(|e| e.step).collect();
+        assert_eq!(steps, (0..24).collect::<Vec<_>>());
+        let one = make(false).unwrap();
+        for (e, j) in got.iter().zip(&jobs) {
+            let want = explain(one.as_ref(), &model, "exact", "id", bg.len(), j).unwrap();
+            assert_eq!(e.shap_values, want.shap_values, "step {}", j.state.step);
+            assert_eq!(e.base_value, want.base_value);
+        }
+    }
+}
