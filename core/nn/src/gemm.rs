@@ -30,6 +30,17 @@ pub fn simd_kernels_active() -> bool {
     simd_available()
 }
 
+/// The f32 kernel family products take on this CPU and build: `"avx512"`, or
+/// `"matrixmultiply"` (its AVX2+FMA kernel on x86-64-v3 CPUs; also when the AVX-512 kernels
+/// are switched off with [`set_simd_kernels`]).
+pub fn kernel_name() -> &'static str {
+    if simd_available() {
+        "avx512"
+    } else {
+        "matrixmultiply"
+    }
+}
+
 #[inline]
 fn simd_available() -> bool {
     #[cfg(all(rlshap_avx512, target_arch = "x86_64"))]
