@@ -8,7 +8,7 @@ the shipped actor (models/ddpg_longicontrol.safetensors, 7 -> 256 -> 256 -> 1, f
   model's stored background (K = 100).
 Peers: a numpy (OpenBLAS, f32) brute force over all 2^M - 1 non-empty coalitions x K rows in
 one batch per state, and shap.ExactExplainer with an Independent masker over the same
-background. Prints ms/state (median of repeats) and the BLAS kernel threadpoolctl reports.
+background. Prints CPU and wall ms/state (medians of repeats) and the BLAS kernel threadpoolctl reports.
 
 Run (one BLAS thread; OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE unset so that OpenBLAS picks
 its kernel for this CPU, or OPENBLAS_CORETYPE=Haswell for its AVX2 kernel):
@@ -108,13 +108,16 @@ def bag_states():
 
 
 def per_state_ms(fn, states, repeats):
-    times = []
+    """Median CPU and wall ms/state over `repeats` passes (CPU time is robust to a shared
+    machine; the BLAS runs on this one thread)."""
+    cpu, wall = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        c, t = time.process_time(), time.perf_counter()
         for x in states:
             fn(x)
-        times.append((time.perf_counter() - t) * 1e3 / len(states))
-    return statistics.median(times), times
+        cpu.append((time.process_time() - c) * 1e3 / len(states))
+        wall.append((time.perf_counter() - t) * 1e3 / len(states))
+    return statistics.median(cpu), statistics.median(wall)
 
 
 def main():
@@ -156,12 +159,12 @@ def main():
             got = ex(states[:3]).values
             want = np.array([brute.explain(x) for x in states[:3]])
             print(f"{name}: max |shap - brute force| = {np.abs(got - want).max():.2e}")
-        b_ms, b_all = per_state_ms(brute.explain, states, args.repeats)
-        s_ms, s_all = per_state_ms(lambda x: ex(x[None, :]), states, args.repeats)
+        b_cpu, b_wall = per_state_ms(brute.explain, states, args.repeats)
+        s_cpu, s_wall = per_state_ms(lambda x: ex(x[None, :], silent=True), states, args.repeats)
         print(
             f"{name}: {len(states)} states, K = {len(bg)}: numpy brute force "
-            f"{b_ms:.2f} ms/state (runs {', '.join(f'{v:.2f}' for v in b_all)}); "
-            f"shap.ExactExplainer {s_ms:.2f} ms/state (runs {', '.join(f'{v:.2f}' for v in s_all)})"
+            f"{b_cpu:.2f} ms/state CPU ({b_wall:.2f} wall); "
+            f"shap.ExactExplainer {s_cpu:.2f} ms/state CPU ({s_wall:.2f} wall)"
         )
 
 

@@ -104,6 +104,28 @@ fn per_state(e: &dyn Explainer, states: &[f64]) -> f64 {
     t.elapsed().as_secs_f64() / n as f64
 }
 
+/// CPU time of the calling thread in seconds (Linux `/proc/thread-self/schedstat`), robust to
+/// a machine shared with other work; `None` elsewhere.
+fn thread_cpu_secs() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// Wall and CPU seconds per state of explaining all `states` once on this thread.
+fn per_state_cpu(e: &dyn Explainer, states: &[f64]) -> (f64, f64) {
+    let n = states.len() / e.n_features();
+    let c = thread_cpu_secs();
+    let t = Instant::now();
+    std::hint::black_box(e.explain_many(states, false).expect("explain"));
+    let wall = t.elapsed().as_secs_f64();
+    let cpu = match (c, thread_cpu_secs()) {
+        (Some(a), Some(b)) => b - a,
+        _ => wall,
+    };
+    (wall / n as f64, cpu / n as f64)
+}
+
 /// Median of `reps` values of `f`.
 fn median(reps: usize, mut f: impl FnMut() -> f64) -> f64 {
     let mut v: Vec<f64> = (0..reps).map(|_| f()).collect();
@@ -233,24 +255,30 @@ fn main() {
             let plain = ExactExplainer::new(&actor, bg)
                 .expect("e")
                 .with_reduction(false);
-            let mut runs = Vec::new();
-            let mut plain_runs = Vec::new();
+            let (mut wall, mut cpu, mut plain_wall, mut plain_cpu) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             for _ in 0..5 {
-                runs.push(per_state(&e, states) * 1e3);
-                plain_runs.push(per_state(&plain, states) * 1e3);
+                let (w, c) = per_state_cpu(&e, states);
+                wall.push(w * 1e3);
+                cpu.push(c * 1e3);
+                let (w, c) = per_state_cpu(&plain, states);
+                plain_wall.push(w * 1e3);
+                plain_cpu.push(c * 1e3);
             }
             let med = |v: &mut Vec<f64>| {
                 v.sort_by(f64::total_cmp);
                 v[v.len() / 2]
             };
             println!(
-                "peers {name}: {} states, K = {}, f32 1core ({}): exact {:.2} ms/state \
-                 (plain enumeration {:.2})",
+                "peers {name}: {} states, K = {}, f32 1core ({}): exact {:.2} ms/state CPU \
+                 ({:.2} wall); plain enumeration {:.2} CPU ({:.2} wall)",
                 states.len() / m,
                 bg.len(),
                 rlshap_nn::gemm::kernel_name(),
-                med(&mut runs),
-                med(&mut plain_runs)
+                med(&mut cpu),
+                med(&mut wall),
+                med(&mut plain_cpu),
+                med(&mut plain_wall)
             );
         }
     }
