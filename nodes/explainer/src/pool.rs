@@ -246,6 +246,8 @@ mod tests {
                         ..Default::default()
                     },
                     raw,
+                    status: 0,
+                    status_detail: String::new(),
                     ready_at: Instant::now(),
                 }
             })
