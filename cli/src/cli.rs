@@ -36,6 +36,23 @@ pub enum Command {
     ReproducePaper(crate::commands::reproduce::ReproduceArgs),
 }
 
+impl Command {
+    /// The subcommand's name, for messages.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            Command::Rollout(_) => "rollout",
+            Command::Explain(_) => "explain",
+            Command::Launch(_) => "launch",
+            Command::Bag(_) => "bag",
+            Command::Plot(_) => "plot",
+            Command::Msgs(_) => "msgs",
+            Command::Train(_) => "train",
+            Command::Eval(_) => "eval",
+            Command::ReproducePaper(_) => "reproduce-paper",
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -26,3 +26,37 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
         1
     }
 }
+
+/// Where the panic hook leaves the message of a panic (for the one-line error in `main`).
+pub type PanicSlot = std::sync::Arc<std::sync::Mutex<Option<String>>>;
+
+/// Replaces the default panic output (a multi-line backtrace hint) with a recorded message.
+pub fn install_panic_hook() -> PanicSlot {
+    let slot: PanicSlot = std::sync::Arc::default();
+    let s = slot.clone();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let msg = payload
+            .downcast_ref::<&str>()
+            .map(|m| m.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "panic".into());
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        if let Ok(mut g) = s.lock() {
+            g.get_or_insert(format!("{msg}{at}"));
+        }
+    }));
+    slot
+}
+
+/// The message recorded by the hook.
+pub fn panic_message(slot: &PanicSlot) -> String {
+    slot.lock()
+        .ok()
+        .and_then(|g| g.clone())
+        .unwrap_or_else(|| "panic".into())
+        .replace('\n', " ")
+}

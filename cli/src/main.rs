@@ -12,11 +12,27 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     let args = cli::Args::parse();
     init_tracing(args.verbose);
-    match commands::run(args.command) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+    // Last line of defence: a panic left in a third-party parser becomes a one-line error
+    // (exit 2: it was the input) instead of a backtrace and exit 101. The readers themselves
+    // validate their input; this only catches what they missed.
+    let panicked = error::install_panic_hook();
+    let what = args.command.describe();
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| commands::run(args.command))) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
             eprintln!("error: {e:#}");
             ExitCode::from(error::exit_code(&e))
+        }
+        Err(_) => {
+            let msg = error::panic_message(&panicked);
+            // `rlshap bag info X | head`: a closed stdout is not an input problem.
+            if msg.contains("failed printing to stdout") {
+                return ExitCode::from(1);
+            }
+            eprintln!(
+                "error: {what}: internal error on this input ({msg}); please report it with the file"
+            );
+            ExitCode::from(2)
         }
     }
 }

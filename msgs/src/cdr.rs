@@ -78,6 +78,12 @@ struct Reader<'a> {
     data: &'a [u8],
     pos: usize,
     little: bool,
+    /// Values left to decode: bounds the work on schemas whose elements take no bytes
+    /// (`T[0]` fields) nested in large fixed arrays.
+    budget: usize,
+    /// Build the value tree (`decode_dynamic`), or only validate (`check_dynamic`, whose
+    /// memory does not grow with the number of elements).
+    keep: bool,
 }
 
 impl<'a> Reader<'a> {
@@ -123,6 +129,21 @@ impl<'a> Reader<'a> {
 
 /// Decodes a CDR payload of `type_name` with the definitions of `reg`.
 pub fn decode_dynamic(reg: &Registry, type_name: &str, bytes: &[u8]) -> Result<Value, MsgError> {
+    decode_impl(reg, type_name, bytes, true)
+}
+
+/// Checks that a CDR payload decodes as `type_name`, without building the value (memory
+/// stays constant however many elements the payload has).
+pub fn check_dynamic(reg: &Registry, type_name: &str, bytes: &[u8]) -> Result<(), MsgError> {
+    decode_impl(reg, type_name, bytes, false).map(|_| ())
+}
+
+fn decode_impl(
+    reg: &Registry,
+    type_name: &str,
+    bytes: &[u8],
+    keep: bool,
+) -> Result<Value, MsgError> {
     if bytes.len() < 4 {
         return Err(MsgError::Cdr(format!(
             "payload of {} bytes has no encapsulation header",
@@ -143,6 +164,8 @@ pub fn decode_dynamic(reg: &Registry, type_name: &str, bytes: &[u8]) -> Result<V
         data: &bytes[4..],
         pos: 0,
         little,
+        budget: 2 * bytes.len() + 1024,
+        keep,
     };
     let v = read_struct(reg, type_name, &mut r, 0)?;
     // At most alignment padding may follow.
@@ -164,10 +187,12 @@ fn read_struct(reg: &Registry, t: &str, r: &mut Reader, depth: usize) -> Result<
         r.uint(1, "empty structure")?;
         return Ok(Value::Struct(Vec::new()));
     }
-    let mut out = Vec::with_capacity(def.fields.len());
+    let mut out = Vec::with_capacity(if r.keep { def.fields.len() } else { 0 });
     for f in &def.fields {
         let v = read_field(reg, &f.ty, &f.name, r, depth)?;
-        out.push((f.name.clone(), v));
+        if r.keep {
+            out.push((f.name.clone(), v));
+        }
     }
     Ok(Value::Struct(out))
 }
@@ -181,7 +206,18 @@ fn read_field(
 ) -> Result<Value, MsgError> {
     let n = match ty.array {
         Array::None => return read_base(reg, &ty.base, name, r, depth),
-        Array::Fixed(n) => n as usize,
+        // A fixed size comes from the schema (which a bag brings along): bound it by the
+        // payload like a length prefix, so a `float64[4000000000]` field cannot allocate.
+        Array::Fixed(n) => {
+            let n = n as usize;
+            if n > r.data.len() - r.pos {
+                return Err(MsgError::Cdr(format!(
+                    "field '{name}': fixed array of {n} elements is longer than the {} bytes left",
+                    r.data.len() - r.pos
+                )));
+            }
+            n
+        }
         Array::Bounded(_) | Array::Unbounded => {
             let n = r.uint(4, name)? as usize;
             if let Array::Bounded(b) = ty.array {
@@ -198,9 +234,12 @@ fn read_field(
             n
         }
     };
-    let mut items = Vec::with_capacity(n);
+    let mut items = Vec::with_capacity(if r.keep { n } else { 0 });
     for _ in 0..n {
-        items.push(read_base(reg, &ty.base, name, r, depth)?);
+        let v = read_base(reg, &ty.base, name, r, depth)?;
+        if r.keep {
+            items.push(v);
+        }
     }
     Ok(Value::Array(items))
 }
@@ -213,6 +252,11 @@ fn read_base(
     depth: usize,
 ) -> Result<Value, MsgError> {
     let sign = |v: u64, bits: u32| ((v << (64 - bits)) as i64) >> (64 - bits);
+    r.budget = r.budget.checked_sub(1).ok_or_else(|| {
+        MsgError::Cdr(format!(
+            "field '{name}': more values than the payload can hold (schema with empty elements?)"
+        ))
+    })?;
     Ok(match b {
         BaseType::Bool => Value::Bool(r.uint(1, name)? != 0),
         BaseType::Byte | BaseType::Char | BaseType::UInt8 => Value::UInt(r.uint(1, name)?),

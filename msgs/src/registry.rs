@@ -141,11 +141,18 @@ impl Registry {
     /// All nested types `root` uses, transitively, depth-first in field order, each once.
     pub fn dependencies(&self, root: &str) -> Result<Vec<String>, MsgError> {
         let mut out = Vec::new();
-        self.collect(&qualify(root), &mut out, 0)?;
+        let mut seen = std::collections::BTreeSet::new();
+        self.collect(&qualify(root), &mut out, &mut seen, 0)?;
         Ok(out)
     }
 
-    fn collect(&self, t: &str, out: &mut Vec<String>, depth: usize) -> Result<(), MsgError> {
+    fn collect(
+        &self,
+        t: &str,
+        out: &mut Vec<String>,
+        seen: &mut std::collections::BTreeSet<String>,
+        depth: usize,
+    ) -> Result<(), MsgError> {
         if depth > 32 {
             return Err(MsgError::Parse {
                 type_name: t.to_string(),
@@ -155,9 +162,9 @@ impl Registry {
         }
         for f in &self.get(t)?.fields {
             if let BaseType::Nested(n) = &f.ty.base {
-                if !out.contains(n) {
+                if seen.insert(n.clone()) {
                     out.push(n.clone());
-                    self.collect(n, out, depth + 1)?;
+                    self.collect(n, out, seen, depth + 1)?;
                 }
             }
         }

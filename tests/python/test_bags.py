@@ -1,7 +1,10 @@
 """Bags recorded by the suite, read back by independent readers: mcap-ros2-support (the MCAP
 file), rosbags (the bag directory: metadata.yaml counts, QoS and hashes matching the
 channels), and Foxglove's own decoding path (@mcap/core + @foxglove/rosmsg2-serialization).
-Also: a recorder killed with SIGKILL leaves a file that `rlshap bag recover` restores."""
+Also: zstd and lz4 chunk-compressed recordings (as rosbag2's MCAP storage plugin writes them)
+read in all three with the payloads of the uncompressed run; every committed bag decodes in
+all three with identical payloads; a recorder killed with SIGKILL leaves a file that
+`rlshap bag recover` restores."""
 
 import json
 import math
@@ -12,6 +15,9 @@ import time
 from pathlib import Path
 
 import pytest
+from ruamel.yaml import YAML
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
@@ -27,18 +33,29 @@ def env(domain):
                 RUST_LOG="warn,rustdds=error,ros2_client=error")
 
 
-@pytest.fixture(scope="module")
-def demo_bag(tmp_path_factory):
-    d = tmp_path_factory.mktemp("bag")
+def record_demo(d, name, domain, compression="none"):
     bg = d / "bg.csv"
-    subprocess.run([RLSHAP, "rollout", "--preset", "paper", "--constant", "0.6", "--out", str(bg)], check=True,
-                   capture_output=True)
-    bag = d / "demo"
+    if not bg.exists():
+        subprocess.run([RLSHAP, "rollout", "--preset", "paper", "--constant", "0.6", "--out", str(bg)], check=True,
+                       capture_output=True)
+    bag = d / name
     out = subprocess.run([RLSHAP, "launch", str(ROOT / "launch_configs/demo.launch.yaml"), f"background:={bg}",
-                          f"bag:={bag}", "method:=deep"], env=env(75), capture_output=True, text=True, timeout=300)
+                          f"bag:={bag}", "method:=deep", f"compression:={compression}"], env=env(domain),
+                         capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     assert f"bag: {bag}" in out.stdout + out.stderr
     return bag
+
+
+@pytest.fixture(scope="module")
+def demo_bag(tmp_path_factory):
+    return record_demo(tmp_path_factory.mktemp("bag"), "demo", 75)
+
+
+@pytest.fixture(scope="module")
+def compressed_bags(tmp_path_factory):
+    d = tmp_path_factory.mktemp("compressed")
+    return {c: record_demo(d, f"demo_{c}", domain, c) for c, domain in (("zstd", 77), ("lz4", 78))}
 
 
 def typestore():
@@ -158,3 +175,83 @@ def test_sigkill_mid_run_loses_only_the_last_chunk(tmp_path):
                  if c.topic == "/longicontrol/vehicle_state"]
     assert steps == list(range(len(steps))), "no gaps: complete chunks only"
     print(f"recovered {n} messages after SIGKILL")
+
+
+# Topics whose payloads are deterministic in lockstep (the explanation's compute_time_ms is
+# wall time by design and is compared field by field without it; /diagnostics is wall time).
+DETERMINISTIC = ["/longicontrol/vehicle_state", "/longicontrol/speed_limit_preview",
+                 "/longicontrol/acceleration_command", "/clock"]
+
+
+def rosbags_payloads(bag):
+    """Per topic, the raw payloads in order, and the decoded explanations, read by rosbags."""
+    store = typestore()
+    raw_by_topic, expl = {}, []
+    with Reader(bag) as reader:
+        for conn, _, raw in reader.messages():
+            raw_by_topic.setdefault(conn.topic, []).append(bytes(raw))
+            if conn.topic == "/longicontrol/explanation":
+                e = store.deserialize_cdr(raw, conn.msgtype)
+                expl.append({k: (list(v) if hasattr(v, "__len__") and not isinstance(v, str) else v)
+                             for k, v in vars(e).items() if k not in ("compute_time_ms", "header", "__msgtype__")})
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts == {t: len(v) for t, v in raw_by_topic.items()}
+    return raw_by_topic, expl
+
+
+def fnv1a(data):
+    h = 0x811c9dc5
+    for b in data:
+        h = ((h ^ b) * 0x01000193) & 0xFFFFFFFF
+    return h
+
+
+def three_readers_agree(bag):
+    """rosbags (directory), mcap-ros2-support and Foxglove's decoder (each .mcap file) read
+    every message with identical payloads; returns rosbags' payloads."""
+    raw, _ = rosbags_payloads(bag)
+    mcap_raw, fox_hashes, fox_counts = {}, {}, {}
+    for f in sorted(bag.glob("*.mcap")):
+        with open(f, "rb") as fh:
+            for _, channel, message, decoded in make_reader(
+                    fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+                assert decoded is not None
+                mcap_raw.setdefault(channel.topic, []).append(bytes(message.data))
+        out = subprocess.run(["node", str(ROOT / "tests/js/foxglove_decode.mjs"), str(f)], capture_output=True,
+                             text=True, check=True, timeout=120)
+        d = json.loads(out.stdout)
+        assert d["errors"] == [] and d["profile"] == "ros2", d["errors"][:3]
+        for t, hs in d["hashes"].items():
+            fox_hashes.setdefault(t, []).extend(hs)
+        for t, n in d["counts"].items():
+            fox_counts[t] = fox_counts.get(t, 0) + n
+    assert mcap_raw == raw
+    assert fox_hashes == {t: [fnv1a(p) for p in ps] for t, ps in raw.items()}
+    assert fox_counts == {t: len(ps) for t, ps in raw.items()}
+    return raw
+
+
+def test_compressed_recordings_read_everywhere_with_the_uncompressed_payloads(demo_bag, compressed_bags):
+    plain, plain_expl = rosbags_payloads(demo_bag)
+    for compression, bag in compressed_bags.items():
+        meta = YAML(typ="safe").load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        # MCAP chunk compression, as rosbag2's MCAP storage plugin records it.
+        assert meta["compression_format"] == "" and meta["compression_mode"] == "", compression
+        info = subprocess.run([RLSHAP, "bag", "info", str(bag)], capture_output=True, text=True, check=True).stdout
+        assert f"Chunk compression: {compression}" in info, info
+        raw = three_readers_agree(bag)
+        _, expl = rosbags_payloads(bag)
+        for t in DETERMINISTIC:
+            assert raw[t] == plain[t], f"{compression}: {t}"
+        assert expl == plain_expl, compression
+        print(f"{compression}: {sum(map(len, raw.values()))} messages, payloads as uncompressed")
+
+
+def test_every_committed_bag_decodes_in_all_three_readers():
+    bags = [p.parent for p in (ROOT / "bags").glob("*/metadata.yaml")]
+    assert bags
+    for bag in bags:
+        meta = YAML(typ="safe").load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        assert meta["compression_format"] == "" and meta["compression_mode"] == "", bag
+        raw = three_readers_agree(bag)
+        assert sum(map(len, raw.values())) == meta["message_count"] > 0, bag

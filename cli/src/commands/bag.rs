@@ -1,7 +1,7 @@
 use crate::error::input;
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use rlshap_bag::{check, recover, Bag};
+use rlshap_bag::{check, recover, rewrite, Bag, BagOptions, Compression};
 use std::path::PathBuf;
 
 #[derive(Debug, Args)]
@@ -28,13 +28,38 @@ pub enum BagCommand {
         #[arg(long, short)]
         out: Option<PathBuf>,
     },
+    /// Copy a bag into a new one with other MCAP chunk compression or chunk size, keeping
+    /// every payload and timestamp (chunk compression as rosbag2's MCAP storage plugin writes
+    /// it: metadata.yaml's compression fields stay empty).
+    Rewrite {
+        /// Bag directory or .mcap file.
+        bag: PathBuf,
+        /// The new bag directory (must not exist).
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Chunk compression of the new bag.
+        #[arg(long, value_enum, default_value_t = ChunkCompression::Zstd)]
+        compression: ChunkCompression,
+        /// Uncompressed chunk size in bytes (rosbag2's default 768 KiB).
+        #[arg(long, default_value_t = 768 * 1024)]
+        chunk_size: u64,
+    },
+}
+
+/// MCAP chunk compression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ChunkCompression {
+    None,
+    Zstd,
+    Lz4,
 }
 
 pub fn run(a: BagArgs) -> Result<()> {
     match a.command {
         BagCommand::Info { bag } => {
             let b = Bag::open(&bag).map_err(input)?;
-            let topics = b.topics().map_err(input)?;
+            let summary = b.summary().map_err(input)?;
+            let topics = summary.topics;
             let msgs: u64 = topics.iter().map(|t| t.count).sum();
             println!(
                 "Files:             {}",
@@ -51,15 +76,26 @@ pub fn run(a: BagArgs) -> Result<()> {
                     m.starting_time_ns as f64 / 1e9,
                     m.starting_time_ns
                 );
-                println!(
-                    "Compression:       {}",
-                    if m.compression.is_empty() {
-                        "none"
-                    } else {
-                        &m.compression
-                    }
-                );
+                if !m.compression.is_empty() {
+                    println!(
+                        "Compression:       {} ({}, rosbag2 compressor)",
+                        m.compression, m.compression_mode
+                    );
+                }
             }
+            let chunks: Vec<&str> = summary
+                .chunk_compressions
+                .iter()
+                .map(|c| if c.is_empty() { "none" } else { c.as_str() })
+                .collect();
+            println!(
+                "Chunk compression: {}",
+                if chunks.is_empty() {
+                    "none".to_string()
+                } else {
+                    chunks.join(", ")
+                }
+            );
             println!("Messages:          {msgs}");
             println!("Topic information:");
             for t in topics {
@@ -87,6 +123,39 @@ pub fn run(a: BagArgs) -> Result<()> {
                     r.messages - r.decoded
                 )));
             }
+            Ok(())
+        }
+        BagCommand::Rewrite {
+            bag,
+            out,
+            compression,
+            chunk_size,
+        } => {
+            let b = Bag::open(&bag).map_err(input)?;
+            let compression = match compression {
+                ChunkCompression::None => Compression::None,
+                ChunkCompression::Zstd => Compression::Zstd,
+                ChunkCompression::Lz4 => Compression::Lz4,
+            };
+            let meta = rewrite(
+                &b,
+                BagOptions {
+                    compression,
+                    chunk_size,
+                    ..BagOptions::new(&out)
+                },
+            )
+            .map_err(input)?;
+            println!(
+                "wrote {} messages to {} ({} chunks)",
+                meta.message_count,
+                out.display(),
+                if compression.name().is_empty() {
+                    "uncompressed"
+                } else {
+                    compression.name()
+                }
+            );
             Ok(())
         }
         BagCommand::Recover { mcap, out } => {

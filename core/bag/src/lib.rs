@@ -9,15 +9,22 @@
 //! - [`recover`]: rebuilds a valid bag from a file whose writer was killed, keeping every
 //!   message of every complete chunk.
 //! - [`check`]: decodes every message against the schema stored with it.
+//!
+//! Reading never trusts the files: [`mcap_read`] checks every length against the bytes left
+//! and bounds every allocation; `metadata.yaml` paths must stay inside the bag directory.
 
-mod metadata;
+pub mod mcap_read;
+pub mod metadata;
 mod qos;
 mod read;
 mod write;
 
 pub use metadata::{BagMetadata, FileInfo, TopicMetadata};
 pub use qos::offered_qos_yaml;
-pub use read::{check, recover, Bag, BagMessage, CheckReport, RecoverReport, TopicInfo};
+pub use read::{
+    check, recover, rewrite, Bag, BagMessage, BagSummary, CheckReport, MessageRef, RecoverReport,
+    TopicInfo,
+};
 pub use write::{BagOptions, BagWriter, Compression, TopicSpec};
 
 /// Errors of bag reading and writing; each names the file involved.

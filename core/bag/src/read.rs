@@ -1,9 +1,15 @@
-use crate::metadata::BagMetadata;
-use crate::write::{mcap_err, BagOptions, BagWriter, TopicSpec};
+//! Reading bags: opening a bag directory (validated `metadata.yaml`) or a bare `.mcap`,
+//! streaming its messages, the per-topic summary, [`check`] and [`recover`]. Everything goes
+//! through the crate's own bounded MCAP reader ([`crate::mcap_read`]).
+
+use crate::mcap_read::{self, ChannelRec, End, MessageView, StreamError, StreamInfo};
+use crate::metadata::{BagMetadata, MAX_METADATA_BYTES};
+use crate::write::{BagOptions, BagWriter, TopicSpec};
 use crate::{io_err, BagError, Result};
-use rlshap_msgs::cdr::decode_dynamic;
+use rlshap_msgs::cdr::check_dynamic;
 use rlshap_msgs::registry::Registry;
 use std::collections::BTreeMap;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// One recorded message.
@@ -15,6 +21,19 @@ pub struct BagMessage {
     pub log_time: u64,
     pub publish_time: u64,
     pub data: Vec<u8>,
+}
+
+/// A message as it streams by: borrowed from the reader's buffers.
+#[derive(Debug, Clone, Copy)]
+pub struct MessageRef<'a> {
+    pub topic: &'a str,
+    /// `pkg/msg/Type` (empty without a schema).
+    pub type_name: &'a str,
+    /// The schema text stored with the channel.
+    pub schema: &'a [u8],
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub data: &'a [u8],
 }
 
 /// A topic as recorded (from the MCAP channels).
@@ -32,19 +51,46 @@ pub struct Bag {
     pub metadata: Option<BagMetadata>,
 }
 
+fn format_err(path: &Path, e: StreamError) -> BagError {
+    match e {
+        StreamError::Io(e) => io_err(path, e),
+        StreamError::Format(e) => BagError::Mcap {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        },
+    }
+}
+
 impl Bag {
     pub fn open(path: &Path) -> Result<Bag> {
         if path.is_dir() {
             let meta_path = path.join("metadata.yaml");
-            let text = std::fs::read_to_string(&meta_path).map_err(|e| BagError::NotABag {
+            let text = read_metadata(&meta_path).map_err(|message| BagError::NotABag {
                 path: path.display().to_string(),
-                message: format!("no readable metadata.yaml ({e}); for a bag whose recorder was killed, run `rlshap bag recover` on its .mcap file"),
+                message,
             })?;
             let meta = BagMetadata::from_yaml(&text).map_err(|m| BagError::NotABag {
                 path: meta_path.display().to_string(),
                 message: m,
             })?;
-            let files = meta.files.iter().map(|f| path.join(&f.path)).collect();
+            let mut files = Vec::new();
+            for f in &meta.files {
+                let p = path.join(&f.path);
+                // Symbolic links must not lead out of the bag directory either.
+                if let (Ok(real), Ok(dir)) = (p.canonicalize(), path.canonicalize()) {
+                    if !real.starts_with(&dir) {
+                        return Err(BagError::NotABag {
+                            path: meta_path.display().to_string(),
+                            message: format!(
+                                "file {:?} resolves to {}, outside the bag directory",
+                                f.path,
+                                real.display()
+                            ),
+                        });
+                    }
+                }
+                files.push(p);
+            }
             return Ok(Bag {
                 path: path.to_path_buf(),
                 files,
@@ -61,70 +107,126 @@ impl Bag {
         })
     }
 
+    /// Calls `f` for every message of every file, in file order, holding at most one record
+    /// or chunk in memory.
+    pub fn for_each_message(&self, mut f: impl FnMut(MessageRef<'_>) -> Result<()>) -> Result<()> {
+        for file in &self.files {
+            let mut info = StreamInfo::default();
+            let mut inner: Option<BagError> = None;
+            let res = mcap_read::stream(file, End::Complete, &mut info, |v| {
+                f(message_ref(&v)).map_err(|e| {
+                    inner = Some(e);
+                    mcap_read::McapReadError {
+                        offset: 0,
+                        message: "stopped".into(),
+                    }
+                })
+            });
+            if let Some(e) = inner {
+                return Err(e);
+            }
+            res.map_err(|e| format_err(file, e))?;
+        }
+        Ok(())
+    }
+
     /// Every message of every file, in file order (log-time order within a file as written).
     pub fn messages(&self) -> Result<Vec<BagMessage>> {
         let mut out = Vec::new();
-        for f in &self.files {
-            let buf = read_mcap(f)?;
-            for m in mcap::MessageStream::new(&buf).map_err(|e| mcap_err(f, e))? {
-                let m = m.map_err(|e| mcap_err(f, e))?;
-                out.push(BagMessage {
-                    topic: m.channel.topic.clone(),
-                    type_name: m
-                        .channel
-                        .schema
-                        .as_ref()
-                        .map(|s| s.name.clone())
-                        .unwrap_or_default(),
-                    log_time: m.log_time,
-                    publish_time: m.publish_time,
-                    data: m.data.into_owned(),
-                });
-            }
-        }
+        self.for_each_message(|m| {
+            out.push(BagMessage {
+                topic: m.topic.to_string(),
+                type_name: m.type_name.to_string(),
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+                data: m.data.to_vec(),
+            });
+            Ok(())
+        })?;
         Ok(out)
     }
 
-    /// The topics with their schemas and message counts.
+    /// The topics with their schemas and message counts (from each file's summary).
     pub fn topics(&self) -> Result<Vec<TopicInfo>> {
+        Ok(self.summary()?.topics)
+    }
+
+    /// Topics and chunk compressions, from each file's summary section.
+    pub fn summary(&self) -> Result<BagSummary> {
         let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
+        let mut compressions: Vec<String> = Vec::new();
         for f in &self.files {
-            let buf = read_mcap(f)?;
-            let summary = mcap::Summary::read(&buf)
-                .map_err(|e| mcap_err(f, e))?
+            let summary = mcap_read::read_summary(f)
+                .map_err(|e| format_err(f, e))?
                 .ok_or_else(|| BagError::Mcap {
                     path: f.display().to_string(),
                     message: "no summary section (was the writer killed? try `rlshap bag recover`)"
                         .into(),
                 })?;
-            let counts = summary
-                .stats
-                .as_ref()
-                .map(|s| s.channel_message_counts.clone())
-                .unwrap_or_default();
-            for (id, ch) in &summary.channels {
+            for c in &summary.chunk_compressions {
+                if !compressions.contains(c) {
+                    compressions.push(c.clone());
+                }
+            }
+            for (id, ch) in &summary.defs.channels {
+                let schema = summary.defs.schemas.get(&ch.schema_id);
                 let e = topics.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
-                    spec: spec_of(ch),
+                    spec: spec_of(ch, schema),
                     count: 0,
                 });
-                e.count += counts.get(id).copied().unwrap_or(0);
+                e.count = e
+                    .count
+                    .saturating_add(summary.channel_message_counts.get(id).copied().unwrap_or(0));
             }
         }
-        Ok(topics.into_values().collect())
+        Ok(BagSummary {
+            topics: topics.into_values().collect(),
+            chunk_compressions: compressions,
+        })
     }
 }
 
-fn spec_of(ch: &mcap::Channel) -> TopicSpec {
+/// What [`Bag::summary`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BagSummary {
+    pub topics: Vec<TopicInfo>,
+    /// MCAP chunk compressions (`""` for uncompressed chunks).
+    pub chunk_compressions: Vec<String>,
+}
+
+fn read_metadata(path: &Path) -> std::result::Result<String, String> {
+    let recover_hint =
+        "for a bag whose recorder was killed, run `rlshap bag recover` on its .mcap file";
+    let f = std::fs::File::open(path)
+        .map_err(|e| format!("no readable metadata.yaml ({e}); {recover_hint}"))?;
+    let mut text = String::new();
+    f.take(MAX_METADATA_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(|e| format!("metadata.yaml unreadable ({e})"))?;
+    if text.len() as u64 > MAX_METADATA_BYTES {
+        return Err(format!(
+            "metadata.yaml is larger than {MAX_METADATA_BYTES} bytes"
+        ));
+    }
+    Ok(text)
+}
+
+fn message_ref<'a>(v: &MessageView<'a>) -> MessageRef<'a> {
+    MessageRef {
+        topic: &v.channel.topic,
+        type_name: v.schema.map_or("", |s| s.name.as_str()),
+        schema: v.schema.map_or(&[][..], |s| s.data.as_slice()),
+        log_time: v.message.log_time,
+        publish_time: v.message.publish_time,
+        data: v.message.data,
+    }
+}
+
+fn spec_of(ch: &ChannelRec, schema: Option<&mcap_read::SchemaRec>) -> TopicSpec {
     TopicSpec {
         name: ch.topic.clone(),
-        type_name: ch
-            .schema
-            .as_ref()
-            .map(|s| s.name.clone())
-            .unwrap_or_default(),
-        schema: ch
-            .schema
-            .as_ref()
+        type_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
+        schema: schema
             .map(|s| String::from_utf8_lossy(&s.data).to_string())
             .unwrap_or_default(),
         type_hash: ch
@@ -140,17 +242,6 @@ fn spec_of(ch: &mcap::Channel) -> TopicSpec {
     }
 }
 
-fn read_mcap(path: &Path) -> Result<Vec<u8>> {
-    let buf = std::fs::read(path).map_err(|e| io_err(path, e))?;
-    if !buf.starts_with(mcap::MAGIC) {
-        return Err(BagError::NotABag {
-            path: path.display().to_string(),
-            message: "not an MCAP file (bad magic)".into(),
-        });
-    }
-    Ok(buf)
-}
-
 /// Problems found by [`check`].
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct CheckReport {
@@ -161,38 +252,36 @@ pub struct CheckReport {
     pub per_topic: BTreeMap<String, u64>,
 }
 
-/// Decodes every message against the schema stored with its channel.
+/// Decodes every message against the schema stored with its channel, streaming (one chunk in
+/// memory at a time, each schema parsed once).
 pub fn check(bag: &Bag) -> Result<CheckReport> {
     let mut r = CheckReport::default();
-    let mut registries: BTreeMap<String, std::result::Result<Registry, String>> = BTreeMap::new();
-    for m in bag.messages()? {
+    // Parsed schemas by (type name, schema text).
+    let mut registries: BTreeMap<(String, Vec<u8>), std::result::Result<Registry, String>> =
+        BTreeMap::new();
+    bag.for_each_message(|m| {
         r.messages += 1;
-        *r.per_topic.entry(m.topic.clone()).or_insert(0) += 1;
-        let reg = registries.entry(m.topic.clone()).or_insert_with(|| {
-            let schema = bag
-                .topics()
-                .ok()
-                .and_then(|ts| ts.into_iter().find(|t| t.spec.name == m.topic))
-                .map(|t| t.spec.schema)
-                .unwrap_or_default();
-            Registry::from_schema(&m.type_name, &schema)
+        *r.per_topic.entry(m.topic.to_string()).or_insert(0) += 1;
+        let key = (m.type_name.to_string(), m.schema.to_vec());
+        let reg = registries.entry(key).or_insert_with(|| {
+            let schema = String::from_utf8_lossy(m.schema);
+            Registry::from_schema(m.type_name, &schema)
                 .map_err(|e| format!("schema of {} does not parse: {e}", m.type_name))
         });
         let res = match reg {
-            Ok(reg) => decode_dynamic(reg, &m.type_name, &m.data)
-                .map(|_| ())
-                .map_err(|e| e.to_string()),
+            Ok(reg) => check_dynamic(reg, m.type_name, m.data).map_err(|e| e.to_string()),
             Err(e) => Err(e.clone()),
         };
         match res {
             Ok(()) => r.decoded += 1,
             Err(e) => {
-                if r.problems.iter().filter(|(t, _)| t == &m.topic).count() < 5 {
-                    r.problems.push((m.topic.clone(), e));
+                if r.problems.iter().filter(|(t, _)| t == m.topic).count() < 5 {
+                    r.problems.push((m.topic.to_string(), e));
                 }
             }
         }
-    }
+        Ok(())
+    })?;
     Ok(r)
 }
 
@@ -200,40 +289,110 @@ pub fn check(bag: &Bag) -> Result<CheckReport> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecoverReport {
     pub recovered: u64,
-    /// Why reading stopped (the truncated record), if it did.
+    /// Why reading stopped (the truncated or damaged record), if it did.
     pub stopped_at: Option<String>,
     pub metadata: BagMetadata,
 }
 
-/// Rebuilds a valid bag in `out_dir` from an MCAP file whose writer was killed: every message
-/// of every complete chunk is kept; the incomplete tail is dropped.
+/// Rebuilds a valid bag in `out_dir` from an MCAP file whose writer was killed (or whose tail
+/// is damaged): every message before the first damaged record is kept, chunks whole or not at
+/// all; the rest is dropped.
 pub fn recover(input: &Path, out_dir: &Path) -> Result<RecoverReport> {
-    let buf = read_mcap(input)?;
-    let stream =
-        mcap::MessageStream::new_with_options(&buf, mcap::read::Options::IgnoreEndMagic.into())
-            .map_err(|e| mcap_err(input, e))?;
-    let mut w = BagWriter::create(BagOptions::new(out_dir))?;
-    let (mut n, mut stopped_at) = (0u64, None);
-    let mut declared: BTreeMap<u16, ()> = BTreeMap::new();
-    for m in stream {
-        match m {
-            Ok(m) => {
-                if declared.insert(m.channel.id, ()).is_none() {
-                    w.add_topic(spec_of(&m.channel))?;
-                }
-                w.write(&m.channel.topic, m.log_time, m.publish_time, &m.data)?;
-                n += 1;
-            }
-            Err(e) => {
-                stopped_at = Some(e.to_string());
-                break;
-            }
+    // A file that is not MCAP at all is an error, not an empty recovery.
+    {
+        let mut magic = [0u8; 8];
+        let mut f = std::fs::File::open(input).map_err(|e| io_err(input, e))?;
+        if f.read_exact(&mut magic).is_err() || &magic != mcap_read::MAGIC {
+            return Err(BagError::NotABag {
+                path: input.display().to_string(),
+                message: "not an MCAP file (bad magic)".into(),
+            });
         }
     }
+    let mut w = BagWriter::create(BagOptions::new(out_dir))?;
+    let mut n = 0u64;
+    // Topic name per channel id of the input, once declared in the output.
+    let mut declared: BTreeMap<u16, String> = BTreeMap::new();
+    let mut info = StreamInfo::default();
+    let mut write_err: Option<BagError> = None;
+    let res = mcap_read::stream(input, End::DataSection, &mut info, |v| {
+        let id = v.channel.id;
+        let mut step = || -> Result<()> {
+            if !declared.contains_key(&id) {
+                let mut spec = spec_of(v.channel, v.schema);
+                // Two input channels on one topic with different types: keep both, apart.
+                if w.has_topic(&spec.name) && !w.same_topic(&spec) {
+                    spec.name = format!("{}__channel_{id}", spec.name);
+                }
+                w.add_topic(spec.clone())?;
+                declared.insert(id, spec.name);
+            }
+            let topic = declared.get(&id).map(String::as_str).unwrap_or_default();
+            w.write(
+                topic,
+                v.message.log_time,
+                v.message.publish_time,
+                v.message.data,
+            )
+        };
+        step().map_err(|e| {
+            write_err = Some(e);
+            mcap_read::McapReadError {
+                offset: 0,
+                message: "stopped".into(),
+            }
+        })?;
+        n += 1;
+        Ok(())
+    });
+    if let Some(e) = write_err {
+        return Err(e);
+    }
+    let stopped_at = match res {
+        Ok(()) => None,
+        Err(StreamError::Io(e)) => return Err(io_err(input, e)),
+        Err(StreamError::Format(e)) => Some(e.to_string()),
+    };
     let metadata = w.finish()?;
     Ok(RecoverReport {
         recovered: n,
         stopped_at,
         metadata,
     })
+}
+
+/// Writes every message of `bag` into a new bag with `opts` (compression, chunk size,
+/// splitting): payloads, topics, schemas, QoS, hashes and both timestamps stay as they are.
+pub fn rewrite(bag: &Bag, opts: BagOptions) -> Result<BagMetadata> {
+    let mut w = BagWriter::create(opts)?;
+    for file in &bag.files {
+        let mut info = StreamInfo::default();
+        let mut declared: BTreeMap<u16, ()> = BTreeMap::new();
+        let mut write_err: Option<BagError> = None;
+        let res = mcap_read::stream(file, End::Complete, &mut info, |v| {
+            let mut step = || -> Result<()> {
+                if declared.insert(v.channel.id, ()).is_none() {
+                    w.add_topic(spec_of(v.channel, v.schema))?;
+                }
+                w.write(
+                    &v.channel.topic,
+                    v.message.log_time,
+                    v.message.publish_time,
+                    v.message.data,
+                )
+            };
+            step().map_err(|e| {
+                write_err = Some(e);
+                mcap_read::McapReadError {
+                    offset: 0,
+                    message: "stopped".into(),
+                }
+            })
+        });
+        if let Some(e) = write_err {
+            return Err(e);
+        }
+        res.map_err(|e| format_err(file, e))?;
+    }
+    w.finish()
 }

@@ -15,7 +15,10 @@ fn file_sink(path: &Path) -> std::io::Result<SinkBox> {
     Ok(Box::new(BufWriter::new(File::create(path)?)))
 }
 
-/// Chunk compression.
+/// MCAP chunk compression, as rosbag2's MCAP storage plugin writes it (its storage presets
+/// `zstd_fast`/`zstd_small`, or `compression: Zstd|Lz4` in a storage config): a property of the
+/// MCAP chunks, invisible to `metadata.yaml`, whose `compression_format`/`compression_mode`
+/// stay empty (those name rosbag2's own per-message/per-file compressor, a different format).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Compression {
     #[default]
@@ -33,7 +36,8 @@ impl Compression {
         }
     }
 
-    fn name(self) -> &'static str {
+    /// The MCAP chunk compression name (`""` for none).
+    pub fn name(self) -> &'static str {
         match self {
             Compression::None => "",
             Compression::Zstd => "zstd",
@@ -148,6 +152,16 @@ impl BagWriter {
     /// The MCAP file being written (none before the first message).
     pub fn current_file(&self) -> Option<&Path> {
         self.cur.as_ref().map(|c| c.path.as_path())
+    }
+
+    /// Whether a topic of this name was declared.
+    pub fn has_topic(&self, name: &str) -> bool {
+        self.topics.contains_key(name)
+    }
+
+    /// Whether this exact topic (name, type, schema, hash, QoS) was declared.
+    pub fn same_topic(&self, spec: &TopicSpec) -> bool {
+        self.topics.get(&spec.name).is_some_and(|(s, _)| s == spec)
     }
 
     /// Declares a topic (idempotent for the same spec).
@@ -285,7 +299,9 @@ impl BagWriter {
                 name: "rosbag2".into(),
                 metadata: BTreeMap::from([(
                     "serialized_metadata".to_string(),
-                    meta_preview.to_yaml_body(),
+                    meta_preview
+                        .to_yaml_body()
+                        .map_err(|e| BagError::Invalid(format!("metadata: {e}")))?,
                 )]),
             };
             cur.writer
@@ -296,7 +312,10 @@ impl BagWriter {
         let meta = self.metadata_with_current();
         let path = self.opts.dir.join("metadata.yaml");
         let tmp = self.opts.dir.join(".metadata.yaml.tmp");
-        std::fs::write(&tmp, meta.to_yaml()).map_err(|e| io_err(&tmp, e))?;
+        let yaml = meta
+            .to_yaml()
+            .map_err(|e| BagError::Invalid(format!("metadata: {e}")))?;
+        std::fs::write(&tmp, yaml).map_err(|e| io_err(&tmp, e))?;
         std::fs::rename(&tmp, &path).map_err(|e| io_err(&path, e))?;
         Ok(meta)
     }
@@ -336,8 +355,12 @@ impl BagWriter {
                     message_count: *n,
                 })
                 .collect(),
-            compression: self.opts.compression.name().to_string(),
+            // Chunk compression is not rosbag2 compression: these stay empty.
+            compression: String::new(),
+            compression_mode: String::new(),
             files,
+            version: crate::metadata::METADATA_VERSION,
+            ros_distro: "jazzy".into(),
         }
     }
 }

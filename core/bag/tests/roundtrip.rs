@@ -58,6 +58,8 @@ fn written_bags_read_back_with_counts_and_payloads() {
         let meta = write_bag(&dir, 50, |o| BagOptions { compression, ..o });
         assert_eq!(meta.message_count, 100);
         assert_eq!(meta.topics.len(), 2);
+        let yaml = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
+        assert!(yaml.contains("compression_format: \"\""), "{yaml}");
         let bag = Bag::open(&dir).unwrap();
         assert_eq!(
             bag.metadata.as_ref().unwrap(),
