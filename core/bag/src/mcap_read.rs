@@ -515,6 +515,9 @@ fn op_name(op: u8) -> &'static str {
         OP_STATISTICS => "Statistics",
         OP_METADATA => "Metadata",
         OP_DATA_END => "DataEnd",
+        0x0A => "AttachmentIndex",
+        0x0D => "MetadataIndex",
+        0x0E => "SummaryOffset",
         _ => "unknown",
     }
 }

@@ -185,12 +185,14 @@ pub fn qos_to_yaml(profiles: &[QosProfile]) -> String {
         .unwrap_or_default()
 }
 
+/// The first line of a parser message (serde-saphyr appends a source snippet).
 fn one_line(s: &str) -> String {
     s.lines()
         .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .collect::<Vec<_>>()
-        .join("; ")
+        .find(|l| !l.is_empty())
+        .unwrap_or("invalid YAML")
+        .trim_start_matches("error: ")
+        .to_string()
 }
 
 /// A path of `metadata.yaml` must name a file inside the bag directory: relative, no `..`,

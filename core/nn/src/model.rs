@@ -30,6 +30,12 @@ pub const FORMAT: &str = "rlshap-actor-v1";
 
 /// Metadata keys that [`ActorModel`] keeps in its own fields.
 const FIELD_KEYS: [&str; 3] = ["feature_names", "input_min", "input_max"];
+
+/// The largest magnitude a model's input bound may have (1e6: a million m, m/s or m/s²).
+pub const MAX_BOUND: f64 = 1e6;
+/// The smallest `input_max − input_min` (1e-3): a narrower span overflows the normalized
+/// input in f32 for ordinary values.
+pub const MIN_SPAN: f64 = 1e-3;
 const LAYER_NAMES: [&str; 3] = ["l1", "l2", "out"];
 
 /// A model file could not be read, parsed or written; the message names the file.
@@ -327,6 +333,13 @@ impl ActorModel {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return Err(format!(
                     "feature '{name}': bounds [{lo}, {hi}] must be finite with min < max"
+                ));
+            }
+            // Physical sanity: the inputs are speeds, accelerations, distances and factors;
+            // the normalized input `(x − min)/(max − min)` is computed for an f32 actor.
+            if lo.abs() > MAX_BOUND || hi.abs() > MAX_BOUND || hi - lo < MIN_SPAN {
+                return Err(format!(
+                    "feature '{name}': bounds [{lo}, {hi}] are outside the sane range (|bound| ≤ {MAX_BOUND:e}, max − min ≥ {MIN_SPAN:e})"
                 ));
             }
         }

@@ -108,6 +108,12 @@ pub enum StatesError {
         column: String,
         value: f64,
     },
+    #[error("line {line}, column '{column}': {value} cannot be represented in f32, the actor's precision (|x| ≤ 3.4e38)")]
+    NotRepresentable {
+        line: usize,
+        column: String,
+        value: f64,
+    },
     #[error("line {line}: weight {value} must be finite and ≥ 0")]
     BadWeight { line: usize, value: f64 },
 }
@@ -217,7 +223,16 @@ pub fn parse_states_csv(
             Ok(v)
         };
         for &ci in &index {
-            rows.push(number(ci)?);
+            let v = number(ci)?;
+            // The actor computes in f32: a value beyond its range would become ±inf there.
+            if v.abs() > f64::from(f32::MAX) {
+                return Err(StatesError::NotRepresentable {
+                    line,
+                    column: cols[ci].to_string(),
+                    value: v,
+                });
+            }
+            rows.push(v);
         }
         if let (Some(ci), Some(w)) = (weight_col, weights.as_mut()) {
             let v = number(ci).map_err(|e| match e {
@@ -334,6 +349,10 @@ mod tests {
         assert!(matches!(
             parse_states_csv("obs_raw_velocity,obs_raw_current_limit\n1,\n", &f),
             Err(StatesError::BadNumber { line: 2, .. })
+        ));
+        assert!(matches!(
+            parse_states_csv("velocity,current_limit\n1e39,13.9\n", &f),
+            Err(StatesError::NotRepresentable { line: 2, .. })
         ));
     }
 }

@@ -25,7 +25,7 @@ mod fmt;
 mod power;
 mod rng;
 mod rollout;
-mod track;
+pub mod track;
 
 pub use accel::AccelTables;
 pub use actions::parse_actions;

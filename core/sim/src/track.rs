@@ -1,6 +1,13 @@
 use crate::{TrackError, SENSOR_RANGE};
 use serde_json::Value;
 
+/// The lowest speed limit a track may set: 1 km/h (m/s). Below it a limit is not a road's.
+pub const MIN_LIMIT_M_S: f64 = 1.0 / 3.6;
+/// The highest speed limit a track may set: 250 km/h (m/s).
+pub const MAX_LIMIT_M_S: f64 = 250.0 / 3.6;
+/// The farthest a sign may stand: 10,000 km (m).
+pub const MAX_POSITION_M: f64 = 1e7;
+
 /// A route: speed-limit signs at positions (m), each valid until the next one.
 ///
 /// Internally the original's `−∞` sentinel is kept at index 0 (with the first limit), so the
@@ -37,6 +44,11 @@ impl Track {
         };
         validate(&positions_m, &limits_m_s).map_err(|(_, m)| invalid(m))?;
         Ok(Self::from_validated(positions_m, limits_m_s))
+    }
+
+    /// The speed limits of the signs (m/s), in order.
+    pub fn limits_m_s(&self) -> &[f64] {
+        &self.lim[1..]
     }
 
     fn from_validated(positions_m: Vec<f64>, limits_m_s: Vec<f64>) -> Self {
@@ -246,6 +258,12 @@ fn validate(pos: &[f64], lim: &[f64]) -> Result<(), (Option<(bool, usize)>, Stri
         if !p.is_finite() {
             return Err((Some((true, i)), format!("position {p} is not finite")));
         }
+        if p > MAX_POSITION_M {
+            return Err((
+                Some((true, i)),
+                format!("position {p} m is beyond {MAX_POSITION_M} m (10,000 km)"),
+            ));
+        }
         if i > 0 && p <= pos[i - 1] {
             return Err((
                 Some((true, i)),
@@ -267,6 +285,15 @@ fn validate(pos: &[f64], lim: &[f64]) -> Result<(), (Option<(bool, usize)>, Stri
             return Err((
                 Some((false, i)),
                 format!("speed limit {l} must be a positive finite number"),
+            ));
+        }
+        if !(MIN_LIMIT_M_S..=MAX_LIMIT_M_S).contains(&l) {
+            return Err((
+                Some((false, i)),
+                format!(
+                    "speed limit {l} m/s ({:.4} km/h) is outside 1–250 km/h",
+                    l * 3.6
+                ),
             ));
         }
     }
