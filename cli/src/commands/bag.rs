@@ -117,10 +117,16 @@ pub fn run(a: BagArgs) -> Result<()> {
             }
             println!("{} of {} messages decoded", r.decoded, r.messages);
             if r.decoded != r.messages {
+                let first = r
+                    .problems
+                    .first()
+                    .map(|(t, p)| format!(" (first: {t}: {p})"))
+                    .unwrap_or_default();
                 return Err(input(format!(
-                    "{}: {} messages do not decode against their schema",
+                    "{}: {} of {} messages do not decode against their schema{first}",
                     bag.display(),
-                    r.messages - r.decoded
+                    r.messages - r.decoded,
+                    r.messages
                 )));
             }
             Ok(())

@@ -113,6 +113,9 @@ pub fn bag_readers(path: &Path, scratch: &Path) -> Outcome {
                 if r.decoded > r.messages {
                     return Outcome::Crash("check decoded more messages than it read".into());
                 }
+                if r.decoded < r.messages {
+                    errors.push(format!("{} messages do not decode", r.messages - r.decoded));
+                }
             }
             Err(e) => errors.push(e.to_string()),
         }

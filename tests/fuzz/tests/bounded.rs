@@ -27,3 +27,48 @@ fn bounded_fuzz_run_finds_no_crash() {
         "crashes (rerun with `rlshap-fuzz run --seed 1 --save DIR` to keep the inputs)"
     );
 }
+
+/// Every committed regression input (`tests/regressions/`) through its readers in-process.
+#[test]
+fn regression_inputs_are_rejected_cleanly() {
+    use rlshap_fuzz::targets::{self, Outcome, QuietPanics};
+    let _quiet = QuietPanics::new();
+    let root = rlshap_fuzz::workspace_root().join("tests/regressions");
+    let scratch = tempfile::tempdir().expect("tempdir");
+    let mut n = 0;
+    let mut bad = Vec::new();
+    for kind in ["bags", "states", "tracks", "launch", "models"] {
+        let Ok(dir) = std::fs::read_dir(root.join(kind)) else {
+            continue;
+        };
+        for e in dir.flatten() {
+            let p = e.path();
+            if p.extension().is_some_and(|x| x == "md") {
+                continue;
+            }
+            let o = match kind {
+                "bags" => targets::bag_readers(&p, scratch.path()),
+                "models" => targets::model_file(&std::fs::read(&p).unwrap_or_default()),
+                _ => {
+                    let text = std::fs::read_to_string(&p).unwrap_or_default();
+                    match kind {
+                        "states" => targets::states_csv(
+                            &text,
+                            &rlshap_fuzz::seeds::state_columns().expect("columns"),
+                        ),
+                        "tracks" => targets::track_json(&text),
+                        _ => targets::launch_yaml(&text),
+                    }
+                }
+            };
+            let valid = p.file_name().is_some_and(|n| n == "valid");
+            if matches!(o, Outcome::Crash(_)) || matches!(o, Outcome::Accepted) != valid {
+                bad.push(format!("{}: {o:?}", p.display()));
+            }
+            n += 1;
+        }
+    }
+    drop(_quiet);
+    assert!(bad.is_empty(), "{bad:#?}");
+    assert!(n >= 14, "{n} regression inputs");
+}
