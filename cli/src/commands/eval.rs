@@ -12,7 +12,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// Actor model file (safetensors; the rlshap format or the paper's actor).
+    /// Actor model file (safetensors; the rlshap format or the paper's actor). Input bounds
+    /// must be sane: |bound| ≤ 1e6 and max − min ≥ 1e-3 per feature.
     #[arg(value_name = "MODEL")]
     pub model: PathBuf,
     /// Consecutive random-track episodes.
@@ -38,9 +39,17 @@ pub fn run(a: EvalArgs) -> Result<()> {
         return Err(input("--episodes must be at least 1"));
     }
     let mut raw = vec![0.0; feats.len()];
+    // The first non-finite action and its input (a model that cannot act is an error).
+    let mut bad: Option<(usize, Vec<f64>, f64)> = None;
+    let mut calls = 0usize;
     let mut policy = |obs: &Observation| {
         obs.select_raw(&feats, &mut raw);
-        model.act(&raw)
+        calls += 1;
+        let a = model.act(&raw);
+        if !a.is_finite() && bad.is_none() {
+            bad = Some((calls, raw.clone(), a));
+        }
+        a
     };
     let (report, protocol) = match &a.preset {
         Some(name) => {
@@ -58,8 +67,21 @@ pub fn run(a: EvalArgs) -> Result<()> {
             ),
         ),
     };
+    if let Some((step, x, act)) = bad {
+        return Err(input(format!(
+            "{}: the actor's action is {act} at step {step} (input {x:?})",
+            a.model.display()
+        )));
+    }
+    let json = serde_json::to_value(&report)?;
+    if has_non_finite(&json) || report.mean_return.is_nan() {
+        return Err(input(format!(
+            "{}: the evaluation has a non-finite result: {json}",
+            a.model.display()
+        )));
+    }
     if a.json {
-        let mut v = serde_json::to_value(&report)?;
+        let mut v = json;
         if let Some(o) = v.as_object_mut() {
             o.insert("model".into(), a.model.display().to_string().into());
             o.insert("model_id".into(), model.model_id().into());
@@ -112,4 +134,15 @@ fn print_table(id: &str, protocol: &str, r: &EvalReport) {
         100.0 * r.mean_over_limit_share,
         r.mean_abs_jerk
     );
+}
+
+/// Whether a JSON value holds a number that is not finite (serde_json writes those as null).
+fn has_non_finite(v: &serde_json::Value) -> bool {
+    match v {
+        serde_json::Value::Null => true,
+        serde_json::Value::Number(n) => n.as_f64().is_some_and(|f| !f.is_finite()),
+        serde_json::Value::Array(a) => a.iter().any(has_non_finite),
+        serde_json::Value::Object(o) => o.values().any(has_non_finite),
+        _ => false,
+    }
 }

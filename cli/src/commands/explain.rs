@@ -16,11 +16,13 @@ pub use rlshap_shap::Precision;
 
 #[derive(Debug, Args)]
 pub struct ExplainArgs {
-    /// Actor model file (safetensors).
+    /// Actor model file (safetensors). Input bounds must be sane: |bound| ≤ 1e6 and
+    /// max − min ≥ 1e-3 per feature.
     #[arg(long, value_name = "MODEL")]
     pub model: PathBuf,
     /// States to explain: a CSV with the model's feature columns (raw values, simulator names,
-    /// any order) or a rollout CSV (its obs_raw_* columns).
+    /// any order) or a rollout CSV (its obs_raw_* columns). Values must be finite and within
+    /// f32 range (the actor's precision); a non-finite result is an error naming the row.
     #[arg(long, value_name = "FILE.csv")]
     pub states: PathBuf,
     /// exact | kernel | deep | baseline (baseline: against the background's weighted mean).
@@ -126,6 +128,27 @@ pub fn run(a: ExplainArgs) -> Result<()> {
         tracing::info!("background: {n} rows summarized to {} centroids", bg.len());
     }
     let xs = normalized(&model, &states.rows);
+    // The actor computes in f32: a normalized input beyond its range is an input error.
+    for (name, path, rows) in [
+        ("states", a.states.display().to_string(), &xs),
+        (
+            "background",
+            bg_source.clone(),
+            &normalized(&model, &bg_raw),
+        ),
+    ] {
+        if let Some(k) = rows
+            .iter()
+            .position(|x| !x.is_finite() || x.abs() > f64::from(f32::MAX))
+        {
+            return Err(input(format!(
+                "{path}: {name} row {}, column '{}': normalized value {} cannot be represented in f32 (the actor's precision)",
+                k / m + 1,
+                model.feature_names.get(k % m).map_or("?", String::as_str),
+                rows[k]
+            )));
+        }
+    }
     let n = states.len();
     let threads = a.threads.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
@@ -147,6 +170,12 @@ pub fn run(a: ExplainArgs) -> Result<()> {
     let secs = start.elapsed().as_secs_f64();
 
     let csv = to_csv(&model.feature_names, &states, &explanations);
+    if let Some((row, col, v)) = crate::io::first_non_finite(&csv) {
+        return Err(input(format!(
+            "{}: state row {row}: '{col}' of the {method} explanation is {v} (not finite); nothing written",
+            a.states.display()
+        )));
+    }
     match &a.out {
         Some(path) => write_atomic(path, csv.as_bytes())?,
         None => {
@@ -156,6 +185,7 @@ pub fn run(a: ExplainArgs) -> Result<()> {
                 .context("writing to standard output")?;
         }
     }
+    // Every value is finite here (checked above), so `max` cannot drop a NaN.
     let worst = explanations
         .iter()
         .map(|e| e.residual().abs())

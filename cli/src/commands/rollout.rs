@@ -9,7 +9,8 @@ use std::path::PathBuf;
 #[derive(Debug, Args, Clone)]
 #[group(required = false, multiple = false)]
 pub struct TrackArgs {
-    /// Track file in the reference `*_track.json` format.
+    /// Track file in the reference `*_track.json` format. Sanity ranges: limits 1–250 km/h,
+    /// signs from 0 m to 10,000 km, strictly increasing.
     #[arg(long, value_name = "FILE.json")]
     pub track: Option<PathBuf>,
     /// Random track drawn as the original StochasticTrack after `seed(N)`.
@@ -84,6 +85,17 @@ pub fn run(a: RolloutArgs) -> Result<()> {
     let r = rollout(&mut env, actions);
     let mut csv = Vec::new();
     r.write_csv(&mut csv)?;
+    // No output with NaN or infinity in it: name the input and the step instead.
+    if let Some((row, col, v)) = crate::io::first_non_finite(&String::from_utf8_lossy(&csv)) {
+        let source = match (&a.track.track, &a.actions.actions) {
+            (Some(t), _) => t.display().to_string(),
+            (None, Some(p)) => p.display().to_string(),
+            _ => "the rollout".into(),
+        };
+        return Err(input(format!(
+            "{source}: step row {row}: '{col}' is {v} (not finite); nothing written"
+        )));
+    }
     match &a.out {
         Some(path) => write_atomic(path, &csv)?,
         None => {

@@ -339,7 +339,7 @@ impl ActorModel {
             // the normalized input `(x − min)/(max − min)` is computed for an f32 actor.
             if lo.abs() > MAX_BOUND || hi.abs() > MAX_BOUND || hi - lo < MIN_SPAN {
                 return Err(format!(
-                    "feature '{name}': bounds [{lo}, {hi}] are outside the sane range (|bound| ≤ {MAX_BOUND:e}, max − min ≥ {MIN_SPAN:e})"
+                    "feature '{name}': bounds [{lo:e}, {hi:e}] are outside the sane range (|bound| ≤ {MAX_BOUND:e}, max − min ≥ {MIN_SPAN:e})"
                 ));
             }
         }

@@ -108,7 +108,7 @@ pub enum StatesError {
         column: String,
         value: f64,
     },
-    #[error("line {line}, column '{column}': {value} cannot be represented in f32, the actor's precision (|x| ≤ 3.4e38)")]
+    #[error("line {line}, column '{column}': {value:e} cannot be represented in f32, the actor's precision (|x| ≤ 3.4e38)")]
     NotRepresentable {
         line: usize,
         column: String,

@@ -261,7 +261,7 @@ fn validate(pos: &[f64], lim: &[f64]) -> Result<(), (Option<(bool, usize)>, Stri
         if p > MAX_POSITION_M {
             return Err((
                 Some((true, i)),
-                format!("position {p} m is beyond {MAX_POSITION_M} m (10,000 km)"),
+                format!("position {p:e} m is beyond {MAX_POSITION_M:e} m (10,000 km)"),
             ));
         }
         if i > 0 && p <= pos[i - 1] {
@@ -291,7 +291,7 @@ fn validate(pos: &[f64], lim: &[f64]) -> Result<(), (Option<(bool, usize)>, Stri
             return Err((
                 Some((false, i)),
                 format!(
-                    "speed limit {l} m/s ({:.4} km/h) is outside 1–250 km/h",
+                    "speed limit {l:e} m/s ({:e} km/h) is outside 1–250 km/h",
                     l * 3.6
                 ),
             ));
