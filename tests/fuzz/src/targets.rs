@@ -69,7 +69,9 @@ fn guarded(f: impl FnOnce() -> Outcome) -> Outcome {
 }
 
 /// Silences the default panic output while a run catches panics (restored by the guard).
-pub struct QuietPanics(Option<Box<dyn Fn(&std::panic::PanicHookInfo<'_>) + Sync + Send>>);
+pub struct QuietPanics(Option<PanicHook>);
+
+type PanicHook = Box<dyn Fn(&std::panic::PanicHookInfo<'_>) + Sync + Send>;
 
 impl QuietPanics {
     pub fn new() -> QuietPanics {
@@ -149,12 +151,6 @@ pub fn bag_readers(path: &Path, scratch: &Path) -> Outcome {
             Outcome::Rejected(errors.join("; "))
         }
     })
-}
-
-/// Where a bag mutant goes: `dir/mutant/{metadata.yaml, mutant_0.mcap}`.
-pub struct BagCase {
-    pub dir: PathBuf,
-    pub mcap: PathBuf,
 }
 
 /// Writes mutant `id` of `seed` (an MCAP file with the `metadata.yaml` of its bag) under
