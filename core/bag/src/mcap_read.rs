@@ -631,11 +631,7 @@ fn stream_from(
                 c.bytes_u64("data")?;
                 c.u32("crc")?;
             }
-            OP_DATA_END => {
-                if end == End::DataSection {
-                    return Ok(());
-                }
-            }
+            OP_DATA_END if end == End::DataSection => return Ok(()),
             // Indexes, statistics, summary offsets and unknown records are not needed to
             // read messages; their lengths were checked above.
             _ => {}

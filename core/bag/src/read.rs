@@ -318,14 +318,14 @@ pub fn recover(input: &Path, out_dir: &Path) -> Result<RecoverReport> {
     let res = mcap_read::stream(input, End::DataSection, &mut info, |v| {
         let id = v.channel.id;
         let mut step = || -> Result<()> {
-            if !declared.contains_key(&id) {
+            if let std::collections::btree_map::Entry::Vacant(slot) = declared.entry(id) {
                 let mut spec = spec_of(v.channel, v.schema);
                 // Two input channels on one topic with different types: keep both, apart.
                 if w.has_topic(&spec.name) && !w.same_topic(&spec) {
                     spec.name = format!("{}__channel_{id}", spec.name);
                 }
                 w.add_topic(spec.clone())?;
-                declared.insert(id, spec.name);
+                slot.insert(spec.name);
             }
             let topic = declared.get(&id).map(String::as_str).unwrap_or_default();
             w.write(
