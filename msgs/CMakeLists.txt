@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SpeedLimitPreview.msg"
   "msg/AccelerationCommand.msg"
   "msg/Explanation.msg"
+  "msg/MonitorEvent.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

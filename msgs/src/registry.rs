@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
 /// The `.msg` texts embedded in the crate: the interface package's and the standard ones.
-pub const EMBEDDED: [(&str, &str); 10] = [
+pub const EMBEDDED: [(&str, &str); 11] = [
     (
         "longicontrol_msgs/msg/VehicleState",
         include_str!("../msg/VehicleState.msg"),
@@ -23,6 +23,10 @@ pub const EMBEDDED: [(&str, &str); 10] = [
     (
         "longicontrol_msgs/msg/Explanation",
         include_str!("../msg/Explanation.msg"),
+    ),
+    (
+        "longicontrol_msgs/msg/MonitorEvent",
+        include_str!("../msg/MonitorEvent.msg"),
     ),
     (
         "std_msgs/msg/Header",

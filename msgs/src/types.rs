@@ -149,6 +149,27 @@ pub struct Explanation {
     pub compute_time_ms: f64,
 }
 
+/// `longicontrol_msgs/msg/MonitorEvent`: an explanation-monitor rule fired or cleared.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct MonitorEvent {
+    pub header: Header,
+    pub episode: u32,
+    pub step: u32,
+    pub rule_id: String,
+    pub kind: u8,
+    pub severity: u8,
+    pub margin: f64,
+    pub message: String,
+    pub features: Vec<String>,
+}
+
+impl MonitorEvent {
+    pub const CLEARED: u8 = 0;
+    pub const FIRED: u8 = 1;
+    pub const WARN: u8 = 1;
+    pub const ERROR: u8 = 2;
+}
+
 ros_msg!(Time, "builtin_interfaces/msg/Time");
 ros_msg!(Header, "std_msgs/msg/Header");
 ros_msg!(Clock, "rosgraph_msgs/msg/Clock");
@@ -162,3 +183,4 @@ ros_msg!(
     "longicontrol_msgs/msg/AccelerationCommand"
 );
 ros_msg!(Explanation, "longicontrol_msgs/msg/Explanation");
+ros_msg!(MonitorEvent, "longicontrol_msgs/msg/MonitorEvent");

@@ -186,7 +186,18 @@ fn every_message_type_agrees_with_its_msg_file() {
         background_size: 100,
         compute_time_ms: 12.5,
     });
-    assert_eq!(EMBEDDED.len(), 10);
+    check(MonitorEvent {
+        header: header(6),
+        episode: 0,
+        step: 300,
+        rule_id: "speeding_velocity_pushes_up".into(),
+        kind: MonitorEvent::FIRED,
+        severity: MonitorEvent::ERROR,
+        margin: 0.25,
+        message: "speeding".into(),
+        features: vec!["velocity".into(), "current_speed_limit".into()],
+    });
+    assert_eq!(EMBEDDED.len(), 11);
 }
 
 #[test]

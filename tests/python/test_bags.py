@@ -44,7 +44,7 @@ def demo_bag(tmp_path_factory):
 def typestore():
     store = get_typestore(Stores.ROS2_JAZZY)
     types = {}
-    for name in ["VehicleState", "SpeedLimitPreview", "AccelerationCommand", "Explanation"]:
+    for name in ["VehicleState", "SpeedLimitPreview", "AccelerationCommand", "Explanation", "MonitorEvent"]:
         types.update(get_types_from_msg((MSGS_DIR / "msg" / f"{name}.msg").read_text(), f"longicontrol_msgs/msg/{name}"))
     store.register(types)
     return store

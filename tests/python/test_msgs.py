@@ -17,12 +17,12 @@ def rust_types():
 def test_hashes_match_rosbags():
     store = get_typestore(Stores.ROS2_JAZZY)
     ours = {}
-    for name in ["VehicleState", "SpeedLimitPreview", "AccelerationCommand", "Explanation"]:
+    for name in ["VehicleState", "SpeedLimitPreview", "AccelerationCommand", "Explanation", "MonitorEvent"]:
         text = (MSGS_DIR / "msg" / f"{name}.msg").read_text()
         ours.update(get_types_from_msg(text, f"longicontrol_msgs/msg/{name}"))
     store.register(ours)
     types = rust_types()
-    assert len(types) == 10
+    assert len(types) == 11
     for t in types:
         assert t["hash"] == store.hash_rihs01(t["type"]), t["type"]
 

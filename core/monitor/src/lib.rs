@@ -41,7 +41,7 @@ pub mod yaml;
 
 pub use eval::{Event, EventKind, Monitor, RecordError, RuleStats, RuleStatus};
 pub use record::{Background, Profile, Record};
-pub use rules::{RuleError, RuleSet, Severity};
+pub use rules::{RuleError, RuleSet, Severity, DEFAULT_RULES_FILE};
 
 #[cfg(test)]
 mod tests;

@@ -26,6 +26,11 @@ use crate::yaml::{self, Node, Pos};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+/// Where the shipped rules live in the repository (and the name errors in them carry).
+pub const DEFAULT_RULES_FILE: &str = "configs/monitor_rules.yaml";
+const DEFAULT_RULES: &str = include_str!("../../../configs/monitor_rules.yaml");
+const DEFAULT_PROFILE: &str = include_str!("../../../configs/monitor_profile.json");
+
 /// A rule's severity; its `/diagnostics` level is 1 (WARN) or 2 (ERROR).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
 pub enum Severity {
@@ -226,6 +231,36 @@ impl RuleSet {
         dir: Option<&Path>,
         known_features: &[String],
     ) -> Result<RuleSet, RuleError> {
+        let read = |rel: &str| -> Result<String, String> {
+            let path: PathBuf = match dir {
+                Some(d) => d.join(rel),
+                None => PathBuf::from(rel),
+            };
+            std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))
+        };
+        RuleSet::parse_with(text, file, &read, known_features)
+    }
+
+    /// The rules shipped in `configs/monitor_rules.yaml` (embedded, with their reference
+    /// profile `configs/monitor_profile.json`).
+    pub fn builtin(known_features: &[String]) -> Result<RuleSet, RuleError> {
+        let read = |rel: &str| -> Result<String, String> {
+            if rel == "monitor_profile.json" {
+                Ok(DEFAULT_PROFILE.to_string())
+            } else {
+                Err(format!("{rel}: not embedded"))
+            }
+        };
+        RuleSet::parse_with(DEFAULT_RULES, DEFAULT_RULES_FILE, &read, known_features)
+    }
+
+    /// [`RuleSet::parse`] with `read` resolving the `reference:` path to its text.
+    pub fn parse_with(
+        text: &str,
+        file: &str,
+        read: &dyn Fn(&str) -> Result<String, String>,
+        known_features: &[String],
+    ) -> Result<RuleSet, RuleError> {
         let cx = Ctx { file, text };
         let root = yaml::parse(text).map_err(|e| cx.at(e.pos, None, e.message))?;
         let Node::Map(top, p) = &root else {
@@ -248,16 +283,10 @@ impl RuleSet {
                     let Some(rel) = v.as_str() else {
                         return Err(cx.at(v.pos(), None, "reference: expected a file path"));
                     };
-                    let path: PathBuf = match dir {
-                        Some(d) => d.join(rel),
-                        None => PathBuf::from(rel),
-                    };
-                    let prof = std::fs::read_to_string(&path)
-                        .map_err(|e| format!("{}: {e}", path.display()))
+                    let prof = read(rel)
                         .and_then(|t| {
-                            serde_json::from_str::<Profile>(&t).map_err(|e| {
-                                format!("{}: not a monitor profile: {e}", path.display())
-                            })
+                            serde_json::from_str::<Profile>(&t)
+                                .map_err(|e| format!("{rel}: not a monitor profile: {e}"))
                         })
                         .map_err(|e| cx.at(v.pos(), None, format!("reference: {e}")))?;
                     if let Some((f, x)) = prof

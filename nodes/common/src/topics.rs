@@ -5,6 +5,7 @@ pub struct Topics {
     pub preview: String,
     pub command: String,
     pub explanation: String,
+    pub monitor_event: String,
     pub clock: String,
     pub diagnostics: String,
 }
@@ -34,18 +35,20 @@ impl Topics {
             preview: format!("{ns}/speed_limit_preview"),
             command: format!("{ns}/acceleration_command"),
             explanation: format!("{ns}/explanation"),
+            monitor_event: format!("{ns}/monitor_event"),
             clock: "/clock".into(),
             diagnostics: "/diagnostics".into(),
         })
     }
 
     /// Every topic of the suite.
-    pub fn all(&self) -> [&str; 6] {
+    pub fn all(&self) -> [&str; 7] {
         [
             &self.state,
             &self.preview,
             &self.command,
             &self.explanation,
+            &self.monitor_event,
             &self.clock,
             &self.diagnostics,
         ]
@@ -59,6 +62,7 @@ impl Default for Topics {
             preview: "/longicontrol/speed_limit_preview".into(),
             command: "/longicontrol/acceleration_command".into(),
             explanation: "/longicontrol/explanation".into(),
+            monitor_event: "/longicontrol/monitor_event".into(),
             clock: "/clock".into(),
             diagnostics: "/diagnostics".into(),
         }

@@ -8,8 +8,8 @@ use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, ValueEnum};
 use rlshap_bag::{offered_qos_yaml, BagOptions, BagWriter, Compression, TopicSpec};
 use rlshap_msgs::{
-    schema_text, type_hash, AccelerationCommand, Clock, DiagnosticArray, Explanation, RosMsg,
-    SpeedLimitPreview, VehicleState,
+    schema_text, type_hash, AccelerationCommand, Clock, DiagnosticArray, Explanation, MonitorEvent,
+    RosMsg, SpeedLimitPreview, VehicleState,
 };
 use rlshap_node::qos::{clock_profile, diagnostics_profile, QosDurability, QosReliability};
 use rlshap_node::raw::RawSub;
@@ -96,7 +96,11 @@ fn known_topics(t: &Topics, q: &QosArgs) -> Result<Vec<(TopicSpec, ros2_client::
             spec::<AccelerationCommand>(&t.command, d, rel, tl)?,
             suite.clone(),
         ),
-        (spec::<Explanation>(&t.explanation, d, rel, tl)?, suite),
+        (
+            spec::<Explanation>(&t.explanation, d, rel, tl)?,
+            suite.clone(),
+        ),
+        (spec::<MonitorEvent>(&t.monitor_event, d, rel, tl)?, suite),
         (spec::<Clock>(&t.clock, 1, true, false)?, clock_profile()),
         (
             spec::<DiagnosticArray>(&t.diagnostics, 10, true, false)?,

@@ -1,0 +1,22 @@
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = rlshap_monitor_node::Args::parse();
+    rlshap_node::logging::init("monitor_node");
+    let result = rlshap_node::shutdown::Shutdown::install()
+        .map_err(anyhow::Error::from)
+        .and_then(|sd| rlshap_monitor_node::run(args, sd));
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("monitor_node: error: {e:#}");
+            // A bad rules file is bad input.
+            if e.downcast_ref::<rlshap_monitor::RuleError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}

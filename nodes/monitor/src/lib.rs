@@ -1,0 +1,207 @@
+//! `monitor_node`: evaluates expert rules (`configs/monitor_rules.yaml` or `--rules FILE`) over
+//! every explanation joined with its vehicle state, publishes a `MonitorEvent` on
+//! `/longicontrol/monitor_event` whenever a rule fires or clears, and reports one
+//! `/diagnostics` status per rule (level from the rule's severity while it is active).
+
+pub mod core;
+
+use crate::core::{diagnostics, event_msg, BackgroundInfo, Input, MonitorCore};
+use anyhow::{anyhow, Context, Result};
+use clap::Parser;
+use rlshap_monitor::{Background, EventKind, RuleSet, Severity};
+use rlshap_msgs::{DiagnosticArray, DiagnosticStatus, Explanation, MonitorEvent, VehicleState};
+use rlshap_node::diag::Diag;
+use rlshap_node::qos::diagnostics_profile;
+use rlshap_node::shutdown::Shutdown;
+use rlshap_node::{NodeArgs, RosNode, WaitSet};
+use ros2_client::ros2::LogLevel;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// Expert rules over the live SHAP explanations.
+#[derive(Debug, Parser)]
+#[command(name = "monitor_node", version, about)]
+pub struct Args {
+    /// Rules file (YAML); default (or ""): the shipped rules, configs/monitor_rules.yaml.
+    #[arg(long)]
+    pub rules: Option<String>,
+    /// The explained actor (for its background set: the coverage rules); default (or ""): the
+    /// shipped actor.
+    #[arg(long)]
+    pub model: Option<String>,
+    /// Background states CSV the explainer uses; default (or ""): the model's own.
+    #[arg(long)]
+    pub background: Option<String>,
+    #[command(flatten)]
+    pub node: NodeArgs,
+}
+
+/// The feature names rules may use: every feature the simulator provides.
+pub fn known_features() -> Vec<String> {
+    rlshap_sim::ALL_FEATURES
+        .iter()
+        .map(|f| f.name().to_string())
+        .collect()
+}
+
+/// The rules of `--rules` (empty or absent: the shipped ones). A bad file is a
+/// [`rlshap_monitor::RuleError`] (file:line:col: rule: problem).
+pub fn load_rules(path: Option<&str>) -> Result<RuleSet> {
+    let known = known_features();
+    match path.filter(|p| !p.is_empty()) {
+        Some(p) => Ok(RuleSet::load(Path::new(p), &known)?),
+        None => Ok(RuleSet::builtin(&known)?),
+    }
+}
+
+/// The explainer's background (normalized like the actor's input) for the coverage rules, or
+/// `None` when the model stores none and no CSV is given.
+pub fn background_info(model: Option<&str>, csv: Option<&str>) -> Result<Option<BackgroundInfo>> {
+    let model = rlshap_node::model::load_arg(model)?;
+    let csv = csv.filter(|p| !p.is_empty()).map(Path::new);
+    if csv.is_none() && model.background.as_ref().is_none_or(|b| b.is_empty()) {
+        return Ok(None);
+    }
+    let bg = rlshap_node::explain::background(&model, csv)?;
+    let set = Background::new(bg.n_features(), bg.rows().to_vec()).map_err(|e| anyhow!(e))?;
+    Ok(Some(BackgroundInfo {
+        model_id: model.model_id(),
+        features: model.feature_names.clone(),
+        set,
+    }))
+}
+
+pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
+    let topics = args.node.topics()?;
+    let rules = load_rules(args.rules.as_deref())?;
+    let bg = background_info(args.model.as_deref(), args.background.as_deref())
+        .context("background set for the coverage rules")?;
+    let n_rules = rules.rules.len();
+    let mut core = MonitorCore::new(rules, bg);
+
+    let mut ros = RosNode::new("monitor_node", args.node.loopback)?;
+    let qos = args.node.qos.profile();
+    let mut explanations = ros.subscription::<Explanation>(&topics.explanation, &qos)?;
+    let mut states = ros.subscription::<VehicleState>(&topics.state, &qos)?;
+    let events = ros.publisher::<MonitorEvent>(&topics.monitor_event, &qos)?;
+    let diag = ros.publisher::<DiagnosticArray>(&topics.diagnostics, &diagnostics_profile())?;
+    let mut ws = WaitSet::new()?;
+    ws.add(&mut explanations, 0)?;
+    ws.add(&mut states, 1)?;
+    ros.log(
+        LogLevel::Info,
+        &format!(
+            "monitoring {} with {n_rules} rules ({})",
+            topics.explanation,
+            args.rules
+                .as_deref()
+                .filter(|p| !p.is_empty())
+                .unwrap_or(rlshap_monitor::DEFAULT_RULES_FILE)
+        ),
+    );
+
+    let mut last_diag = Instant::now();
+    let mut last_message: BTreeMap<String, String> = BTreeMap::new();
+    let mut problem: Option<String> = None;
+    let mut note: Option<String> = None;
+    while !shutdown.requested() {
+        ws.wait(Duration::from_millis(50));
+        // States first: a step's state is published before its explanation.
+        let mut inputs: Vec<Input> = states
+            .drain()
+            .into_iter()
+            .map(|(s, _)| Input::State(s))
+            .collect();
+        inputs.extend(
+            explanations
+                .drain()
+                .into_iter()
+                .map(|(e, _)| Input::Explanation(e)),
+        );
+        let mut changed = false;
+        for input in inputs {
+            let out = core.offer(input);
+            if let Some(n) = out.note {
+                ros.log(LogLevel::Warn, &n);
+                note = Some(n);
+            }
+            if let Some(p) = out.problem {
+                ros.log(LogLevel::Error, &p);
+                problem = Some(p);
+            }
+            for ev in out.events {
+                changed = true;
+                let level = match (ev.kind, ev.severity) {
+                    (EventKind::Cleared, _) => LogLevel::Info,
+                    (_, Severity::Warn) => LogLevel::Warn,
+                    (_, Severity::Error) => LogLevel::Error,
+                };
+                let verb = match ev.kind {
+                    EventKind::Fired => "fired",
+                    EventKind::Cleared => "cleared",
+                };
+                ros.log(
+                    level,
+                    &format!(
+                        "{} {} {verb} at step {} (margin {:.4}): {}",
+                        ev.severity, ev.rule, ev.step, ev.margin, ev.message
+                    ),
+                );
+                if ev.kind == EventKind::Fired {
+                    last_message.insert(ev.rule.clone(), ev.message.clone());
+                }
+                if let Err(e) = events.publish(event_msg(&ev)) {
+                    tracing::warn!("monitor event publish failed: {e:?}");
+                }
+            }
+        }
+        let due = last_diag.elapsed() >= Duration::from_secs(1)
+            || (changed && last_diag.elapsed() >= Duration::from_millis(100));
+        if due {
+            let undecodable = states.errors + explanations.errors;
+            let st = core.status();
+            let active = st.iter().filter(|r| r.active).count();
+            let mut d = Diag::new("monitor_node")
+                .value("rules", st.len())
+                .value("active", active)
+                .value("records", core.records())
+                .value("events", core.events)
+                .value("invalid_records", core.invalid)
+                .value("unjoined_steps", core.unjoined())
+                .value("undecodable_samples", undecodable);
+            if let Some(n) = &note {
+                d = d.level(DiagnosticStatus::WARN, n.clone());
+            }
+            if undecodable > 0 {
+                d = d.level(DiagnosticStatus::WARN, "undecodable samples received");
+            }
+            if let Some(p) = problem.take() {
+                d = d.level(DiagnosticStatus::ERROR, p);
+            }
+            let node = d.build(core.last_stamp()).status.remove(0);
+            let msg = diagnostics(
+                node,
+                &st,
+                &|id| last_message.get(id).cloned(),
+                core.last_stamp(),
+            );
+            if let Err(e) = diag.publish(msg) {
+                tracing::warn!("diagnostics publish failed: {e:?}");
+            }
+            last_diag = Instant::now();
+        }
+    }
+    ros.log(
+        LogLevel::Info,
+        &format!(
+            "stopping: {} records, {} events ({} ERROR fired), {} invalid",
+            core.records(),
+            core.events,
+            core.errors_fired,
+            core.invalid
+        ),
+    );
+    std::thread::sleep(Duration::from_millis(200));
+    Ok(())
+}
