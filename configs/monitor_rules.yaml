@@ -17,9 +17,9 @@ rules:
   - id: speeding_velocity_pushes_up
     severity: ERROR
     features: [velocity, current_speed_limit]
-    rationale: the paper's example - accelerating because the velocity is high is misbehaviour
-    when: historically[5](velocity > current_speed_limit + 0.3 and action > 0.05 and shap.velocity > 0.02)
-    message: "{velocity:.1} m/s over the {current_speed_limit:.1} m/s limit, action {action:+.2}, velocity pushes it up by {shap.velocity:+.2}"
+    rationale: the paper's example - over the limit and accelerating, velocity must push the action down; if it pushes up (or, with a saturated output, not at all) the agent accelerates because it is fast
+    when: historically[5](velocity > current_speed_limit + 0.3 and action > 0.05 and shap.velocity > -0.02)
+    message: "{velocity:.1} m/s over the {current_speed_limit:.1} m/s limit, action {action:+.2}, and velocity moves it by {shap.velocity:+.3} instead of down"
     clear: {margin: 0.0, steps: 5}
 
   - id: lower_limit_ahead_ignored
@@ -33,6 +33,17 @@ rules:
         and action > -0.1
         and shap.future_speed_limit_1 + shap.future_distance_1 > -0.05)
     message: "{future_speed_limit_1:.1} m/s limit in {future_distance_1:.0} m at {velocity:.1} m/s, action {action:+.2}; preview pushes by {shap.future_speed_limit_1:+.2} / {shap.future_distance_1:+.2}"
+    clear: {margin: 0.0, steps: 5}
+
+  - id: preview_ignored
+    severity: ERROR
+    features: [future_speed_limit_1, future_speed_limit_2, future_distance_1, future_distance_2]
+    rationale: with a different limit in view for 3 s the preview must matter; preview attributions of zero mean the agent drives blind
+    when: >
+      historically[3s](abs(future_speed_limit_1 - current_speed_limit) > 1
+        and abs(shap.future_speed_limit_1) + abs(shap.future_speed_limit_2)
+          + abs(shap.future_distance_1) + abs(shap.future_distance_2) < 0.001)
+    message: "a {future_speed_limit_1:.1} m/s limit {future_distance_1:.0} m ahead (now {current_speed_limit:.1} m/s) moves the action by nothing through the preview"
     clear: {margin: 0.0, steps: 5}
 
   - id: slow_and_braking
@@ -62,8 +73,8 @@ rules:
     severity: WARN
     features: []
     rationale: the most important feature should not flip back and forth while the state barely changes
-    when: atleast[4, 2s](top_flip) and max[2s](state_delta) < 0.05
-    message: "top feature flipped 4 times within 2 s (now {top}) while the state moved at most {state_delta:.3} per step"
+    when: atleast[4, 2s](flip_margin > 0.05) and max[2s](state_delta) < 0.05
+    message: "top feature flipped clearly 4 times within 2 s (now {top}) while the state moved at most 0.05 per step"
     clear: {margin: 0.0, steps: 20}
 
   - id: outside_background
@@ -78,6 +89,6 @@ rules:
     severity: WARN
     foreach: all
     rationale: the windowed mean |SHAP| of a feature far above the reference run means the policy now leans on it differently
-    when: episode_time >= 20 and mean[20s](abs(shap.$f)) - ref.$f > max(ref.$f, 0.15)
-    message: "{feature}: mean |SHAP| over 20 s far above the reference {ref.$f:.3}"
+    when: episode_time >= 20 and mean[20s](abs(shap.$f)) - ref.$f > max(ref.$f, 0.25)
+    message: "{feature}: mean |SHAP| over 20 s is more than max(2 x {ref.$f:.3}, ref + 0.25) (margin {margin:.3})"
     clear: {margin: 0.02, steps: 20}

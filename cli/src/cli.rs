@@ -31,6 +31,12 @@ pub enum Command {
     Train(crate::commands::train::TrainArgs),
     /// Evaluate an actor model file (the original protocol or a fixed route).
     Eval(crate::commands::eval::EvalArgs),
+    /// Check a recorded bag's explanations against expert rules (the explanation monitor):
+    /// events, per-rule summary; exit 1 when an ERROR rule fired.
+    Monitor(crate::commands::monitor::MonitorArgs),
+    /// Validate the monitor's rules offline: actors broken on purpose must fire their rules on
+    /// the paper route, and every rule's false-alarm rate for the actor over random tracks.
+    MonitorValidate(crate::commands::monitor_validate::ValidateArgs),
     /// Reproduce the paper's Figures 4 and 5 with its own agent: drive the paper route,
     /// explain every logged state with deep and exact SHAP, print the Figure-4 table.
     ReproducePaper(crate::commands::reproduce::ReproduceArgs),

@@ -2,6 +2,8 @@ pub mod bag;
 pub mod eval;
 pub mod explain;
 pub mod launch;
+pub mod monitor;
+pub mod monitor_validate;
 pub mod msgs;
 pub mod plot;
 pub mod reproduce;
@@ -20,6 +22,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Plot(a) => plot::run(a),
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Monitor(a) => monitor::run(a),
+        Command::MonitorValidate(a) => monitor_validate::run(a),
         Command::ReproducePaper(a) => reproduce::run(a),
     }
 }

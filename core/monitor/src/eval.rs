@@ -31,7 +31,7 @@ use serde::Serialize;
 use std::collections::{BTreeMap, VecDeque};
 
 /// Fixed signals, in slot order.
-const FIXED: [&str; 19] = [
+const FIXED: [&str; 20] = [
     "action",
     "model_output",
     "base_value",
@@ -41,6 +41,7 @@ const FIXED: [&str; 19] = [
     "top_feature",
     "top_shap",
     "top_flip",
+    "flip_margin",
     "state_delta",
     "bg_outside",
     "bg_distance",
@@ -53,8 +54,8 @@ const FIXED: [&str; 19] = [
     "step",
 ];
 const S_TOP_FLIP: usize = 8;
-const S_BG_OUTSIDE: usize = 10;
-const S_BG_DISTANCE: usize = 11;
+const S_BG_OUTSIDE: usize = 11;
+const S_BG_DISTANCE: usize = 12;
 const NF: usize = FIXED.len();
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -953,6 +954,7 @@ impl Monitor {
             f64::from(r.status.unwrap_or(0)),
             top as f64,
             if n > 0 { best } else { 0.0 },
+            flip,
             flip,
             delta,
             bg_out,

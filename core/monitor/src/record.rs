@@ -15,6 +15,7 @@
 //! | `top_feature` | index of the feature with the largest \|SHAP\| |
 //! | `top_shap` | that largest \|SHAP\| |
 //! | `top_flip` | condition: the top feature changed since the last step (robustness: how clearly) |
+//! | `flip_margin` | `top_flip`'s robustness as a number: \|φ_new top\| − \|φ_old top\| after a flip, else −(gap to the runner-up) |
 //! | `state_delta` | largest change of a normalized input since the last step |
 //! | `bg_outside` | how far the normalized state lies outside the background's per-feature range (< 0 inside) |
 //! | `bg_distance` | Euclidean distance (normalized) to the nearest background state |

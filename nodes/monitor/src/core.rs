@@ -159,7 +159,9 @@ impl MonitorCore {
             rules,
             background,
             monitor: None,
-            joiner: Joiner::new(256),
+            // The explainer may lag the control loop by thousands of steps (its queue holds
+            // 4096): states wait for their explanations.
+            joiner: Joiner::new(16_384),
             invalid: 0,
             events: 0,
             errors_fired: 0,
