@@ -11,7 +11,7 @@ launch:
   - arg: {name: background, default: "", description: "background CSV; empty: the model's own"}
   - arg: {name: bag, default: "bags/demo_{time}", description: "bag directory to record; {time} = start time"}
   - arg: {name: compression, default: none, description: "bag chunk compression: none, zstd or lz4"}
-  - arg: {name: subscribers, default: "3", description: "state subscribers sim_node waits for"}
+  - arg: {name: subscribers, default: "4", description: "state subscribers sim_node waits for"}
   - executable:
       cmd: recorder_node --output '$(var bag)' --compression $(var compression)
       name: recorder_node
@@ -24,6 +24,11 @@ launch:
   - executable:
       cmd: explainer_node --method $(var method) --model '$(var model)' --background '$(var background)'
       name: explainer_node
+      output: screen
+      sigterm_timeout: "60"
+  - executable:
+      cmd: monitor_node --model '$(var model)' --background '$(var background)'
+      name: monitor_node
       output: screen
       sigterm_timeout: "60"
   - executable:

@@ -33,6 +33,13 @@ pub struct Args {
     /// Background states CSV the explainer uses; default (or ""): the model's own.
     #[arg(long)]
     pub background: Option<String>,
+    /// On shutdown, keep evaluating until no explanation arrived for this long (ms): the
+    /// explainer drains its queue after the simulator stops.
+    #[arg(long, default_value_t = 500)]
+    pub quiet_ms: u64,
+    /// On shutdown, stop after this long (seconds) at most.
+    #[arg(long, default_value_t = 60.0)]
+    pub drain_timeout_s: f64,
     #[command(flatten)]
     pub node: NodeArgs,
 }
@@ -105,7 +112,17 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let mut last_message: BTreeMap<String, String> = BTreeMap::new();
     let mut problem: Option<String> = None;
     let mut note: Option<String> = None;
-    while !shutdown.requested() {
+    let mut last_input = Instant::now();
+    let mut stop_at: Option<Instant> = None;
+    loop {
+        if shutdown.requested() {
+            let t = *stop_at.get_or_insert_with(|| {
+                Instant::now() + Duration::from_secs_f64(args.drain_timeout_s.max(0.0))
+            });
+            if last_input.elapsed() >= Duration::from_millis(args.quiet_ms) || Instant::now() > t {
+                break;
+            }
+        }
         ws.wait(Duration::from_millis(50));
         // States first: a step's state is published before its explanation.
         let mut inputs: Vec<Input> = states
@@ -120,6 +137,9 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
                 .map(|(e, _)| Input::Explanation(e)),
         );
         let mut changed = false;
+        if !inputs.is_empty() {
+            last_input = Instant::now();
+        }
         for input in inputs {
             let out = core.offer(input);
             if let Some(n) = out.note {
