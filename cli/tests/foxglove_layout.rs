@@ -7,8 +7,8 @@
 use rlshap_msgs::idl::{Array, BaseType, FieldType};
 use rlshap_msgs::registry::Registry;
 use rlshap_msgs::{
-    AccelerationCommand, Clock, DiagnosticArray, Explanation, RosMsg, SpeedLimitPreview,
-    VehicleState,
+    AccelerationCommand, Clock, DiagnosticArray, Explanation, MonitorEvent, RosMsg,
+    SpeedLimitPreview, VehicleState,
 };
 use rlshap_node::topics::Topics;
 use serde_json::Value;
@@ -28,6 +28,7 @@ fn topic_type(topic: &str) -> Option<&'static str> {
         (t.preview, SpeedLimitPreview::TYPE_NAME),
         (t.command, AccelerationCommand::TYPE_NAME),
         (t.explanation, Explanation::TYPE_NAME),
+        (t.monitor_event, MonitorEvent::TYPE_NAME),
         (t.clock, Clock::TYPE_NAME),
         (t.diagnostics, DiagnosticArray::TYPE_NAME),
     ]

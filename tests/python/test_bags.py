@@ -20,6 +20,8 @@ from conftest import MSGS_DIR, RLSHAP, ROOT, TARGET
 
 TOPICS = ["/longicontrol/vehicle_state", "/longicontrol/speed_limit_preview", "/longicontrol/acceleration_command",
           "/longicontrol/explanation", "/clock", "/diagnostics"]
+# monitor_node's events: present only when a rule fired or cleared in the run.
+MONITOR = "/longicontrol/monitor_event"
 
 
 def env(domain):
@@ -55,7 +57,7 @@ def test_mcap_ros2_support_decodes_everything(demo_bag):
     by_topic = {}
     for m in read_ros2_messages(str(mcap)):
         by_topic.setdefault(m.channel.topic, []).append(m)
-    assert set(by_topic) == set(TOPICS)
+    assert set(by_topic) - {MONITOR} == set(TOPICS)
     states = [m.ros_msg for m in by_topic["/longicontrol/vehicle_state"]]
     cmds = {m.ros_msg.step: m.ros_msg for m in by_topic["/longicontrol/acceleration_command"]}
     expl = [m.ros_msg for m in by_topic["/longicontrol/explanation"]]
@@ -78,15 +80,16 @@ def test_rosbags_reads_the_bag_directory_with_matching_metadata(demo_bag):
     store = typestore()
     with Reader(demo_bag) as reader:
         conns = {c.topic: c for c in reader.connections}
-        assert set(conns) == set(TOPICS)
-        counted = {t: 0 for t in TOPICS}
+        assert set(conns) - {MONITOR} == set(TOPICS)
+        counted = {t: 0 for t in conns}
         for conn, _, raw in reader.messages():
             msg = store.deserialize_cdr(raw, conn.msgtype)
             counted[conn.topic] += 1
             if conn.topic == "/longicontrol/vehicle_state":
                 assert math.isfinite(msg.velocity)
         for t, c in conns.items():
-            assert counted[t] == c.msgcount > 0, t
+            assert counted[t] == c.msgcount, t
+            assert c.msgcount > 0 or t == MONITOR, t
             assert c.ext.serialization_format == "cdr"
             assert c.ext.offered_qos_profiles, t
             # The RIHS01 hash written matches rosbags' own computation for the type.
@@ -102,7 +105,7 @@ def test_foxglove_decoding_path(demo_bag):
                          check=True, timeout=120)
     d = json.loads(out.stdout)
     assert d["errors"] == [] and d["profile"] == "ros2"
-    assert set(d["counts"]) == set(TOPICS)
+    assert set(d["counts"]) - {MONITOR} == set(TOPICS)
     e = d["last"]["/longicontrol/explanation"]
     # the shipped actor: the paper's 7 features
     assert len(e["shap_values"]) == len(e["feature_names"]) == 7

@@ -281,7 +281,7 @@ mod tests {
     #[test]
     fn known_topics_have_schemas_and_hashes() {
         let k = known_topics(&Topics::default(), &QosArgs::default()).unwrap();
-        assert_eq!(k.len(), 6);
+        assert_eq!(k.len(), 7);
         assert!(k.iter().all(|(s, _)| s.type_hash.starts_with("RIHS01_")
             && s.schema.contains("MSG: builtin_interfaces/Time")));
     }
