@@ -47,6 +47,8 @@ pub struct Replay {
     /// `MonitorEvent` messages a live monitor_node published into the bag, if any.
     pub recorded_events: Vec<MonitorEvent>,
     pub error_events: u64,
+    /// The smallest episode with vehicle states (the one `rlshap plot` draws).
+    pub first_episode: Option<u32>,
 }
 
 fn path_str(p: &Option<PathBuf>) -> Option<String> {
@@ -81,10 +83,13 @@ pub fn replay(a: &MonitorArgs) -> Result<Replay> {
     let mut shap_names: Vec<String> = Vec::new();
     let mut shap_rows: Vec<Vec<f64>> = Vec::new();
     let (mut model_id, mut method) = (String::new(), String::new());
+    let mut first_episode: Option<u32> = None;
     for m in &msgs {
         let inp = match m.type_name.as_str() {
             t if t == VehicleState::TYPE_NAME => {
-                Input::State(cdr::decode(&m.data).map_err(|e| bad(&m.topic, e))?)
+                let s: VehicleState = cdr::decode(&m.data).map_err(|e| bad(&m.topic, e))?;
+                first_episode = Some(first_episode.map_or(s.episode, |e| e.min(s.episode)));
+                Input::State(s)
             }
             t if t == Explanation::TYPE_NAME => {
                 let e: Explanation = cdr::decode(&m.data).map_err(|e| bad(&m.topic, e))?;
@@ -132,6 +137,7 @@ pub fn replay(a: &MonitorArgs) -> Result<Replay> {
         records: core.records(),
         invalid_records: core.invalid,
         error_events: core.errors_fired,
+        first_episode,
         events,
         rules: core.status(),
         recorded_events: recorded,
@@ -169,6 +175,51 @@ pub fn run(a: MonitorArgs) -> Result<()> {
         eprintln!("profile: {}", p.display());
     }
     finish(&r)
+}
+
+/// The spans of `route` (a bag's first episode) during which rules were active.
+pub fn alarms(r: &Replay, route: &rlshap_plot::Route) -> Vec<rlshap_plot::Alarm> {
+    let index = |step: u32| route.steps.iter().position(|s| s.step >= step);
+    let last = route.steps.len().saturating_sub(1);
+    let mut open: std::collections::BTreeMap<&str, usize> = Default::default();
+    let mut out = Vec::new();
+    for e in r
+        .events
+        .iter()
+        .filter(|e| Some(e.episode) == r.first_episode)
+    {
+        match e.kind {
+            EventKind::Fired => {
+                if let Some(i) = index(e.step) {
+                    open.insert(&e.rule, i);
+                }
+            }
+            EventKind::Cleared => {
+                if let Some(from) = open.remove(e.rule.as_str()) {
+                    out.push(rlshap_plot::Alarm {
+                        from,
+                        to: index(e.step).unwrap_or(last).max(from),
+                        error: e.severity == Severity::Error,
+                        rule: e.rule.clone(),
+                    });
+                }
+            }
+        }
+    }
+    for (rule, from) in open {
+        let error = r
+            .rules
+            .iter()
+            .any(|s| s.id == rule && s.severity == Severity::Error);
+        out.push(rlshap_plot::Alarm {
+            from,
+            to: last.max(from),
+            error,
+            rule: rule.to_string(),
+        });
+    }
+    out.sort_by_key(|a| a.from);
+    out
 }
 
 /// Exit status: an error naming the ERROR rules that fired (exit 1), else success.

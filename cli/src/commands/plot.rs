@@ -6,8 +6,8 @@ use crate::error::input;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use rlshap_plot::{
-    render_breakdown, render_course, render_rl_shap, summary, Format, RenderOptions, Route,
-    StateSelector, Summary, XAxis,
+    render_breakdown, render_course, render_rl_shap_marked, summary, Alarm, Format, RenderOptions,
+    Route, StateSelector, Summary, XAxis,
 };
 use std::path::{Path, PathBuf};
 
@@ -50,6 +50,16 @@ pub struct PlotArgs {
     /// Image formats, comma-separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "png")]
     pub format: Vec<FormatArg>,
+    /// Rules whose active spans the RL-SHAP diagram marks (the explanation monitor, as
+    /// `rlshap monitor`); default: the shipped rules.
+    #[arg(long, value_name = "FILE")]
+    pub rules: Option<PathBuf>,
+    /// The explained actor, for the coverage rules' background set; default: the shipped actor.
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Do not run the monitor (no rule marks).
+    #[arg(long, conflicts_with_all = ["rules", "model"])]
+    pub no_monitor: bool,
 }
 
 /// What to draw, independent of where the route came from.
@@ -110,7 +120,21 @@ pub struct Written {
 
 pub fn run(a: PlotArgs) -> Result<()> {
     let route = crate::bagread::route_from_bag(&a.bag)?;
-    let w = plot_route(&route, &a.options(), &a.out)
+    let alarms = if a.no_monitor {
+        Vec::new()
+    } else {
+        let m = crate::commands::monitor::MonitorArgs {
+            bag: a.bag.clone(),
+            rules: a.rules.clone(),
+            model: a.model.clone(),
+            background: None,
+            json: false,
+            write_profile: None,
+        };
+        let r = crate::commands::monitor::replay(&m)?;
+        crate::commands::monitor::alarms(&r, &route)
+    };
+    let w = plot_route_marked(&route, &a.options(), &a.out, &alarms)
         .with_context(|| format!("plotting {}", a.bag.display()))?;
     print!("{}", w.summary);
     println!();
@@ -129,6 +153,16 @@ pub fn run(a: PlotArgs) -> Result<()> {
 /// Draws the three figures of `route` in every format and writes the summary, all into `out`.
 /// Bad routes (no steps, no explanations, a state outside the route) are input errors.
 pub fn plot_route(route: &Route, o: &PlotOptions, out: &Path) -> Result<Written> {
+    plot_route_marked(route, o, out, &[])
+}
+
+/// [`plot_route`] with monitor alarms marked on the RL-SHAP diagram.
+pub fn plot_route_marked(
+    route: &Route,
+    o: &PlotOptions,
+    out: &Path,
+    alarms: &[Alarm],
+) -> Result<Written> {
     if route.steps.is_empty() {
         return Err(input("no vehicle states with commands: nothing to plot"));
     }
@@ -165,7 +199,10 @@ pub fn plot_route(route: &Route, o: &PlotOptions, out: &Path) -> Result<Written>
         let ext = format.extension();
         for (name, fig) in [
             ("course", render_course(route, &course_opts, format)),
-            ("rl_shap", render_rl_shap(route, &figure_opts, format)),
+            (
+                "rl_shap",
+                render_rl_shap_marked(route, &figure_opts, alarms, format),
+            ),
             ("breakdown", render_breakdown(route, state, format)),
         ] {
             let path = out.join(format!("{name}.{ext}"));
@@ -195,7 +232,7 @@ mod tests {
     use clap::Parser;
     use rlshap_nn::ActorModel;
     use rlshap_plot::raster::Raster;
-    use rlshap_plot::{PanelKind, Rgb, RouteStep, StepExplanation, BASE_LINE};
+    use rlshap_plot::{render_rl_shap, PanelKind, Rgb, RouteStep, StepExplanation, BASE_LINE};
     use rlshap_shap::{BackgroundSet, DeepExplainer, Explainer};
     use rlshap_sim::{Env, EnvConfig, Feature, Track};
 

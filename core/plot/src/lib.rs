@@ -51,7 +51,9 @@ pub mod summary;
 pub mod synthetic;
 
 pub use colormap::{colormap, Rgb};
-pub use render::{render_breakdown, render_course, render_rl_shap, BASE_LINE};
+pub use render::{
+    render_breakdown, render_course, render_rl_shap, render_rl_shap_marked, BASE_LINE,
+};
 pub use route::{FeatureInfo, StateSelector, PAPER_STATE_M};
 pub use summary::{summary, FeatureSummary, Summary};
 
@@ -143,6 +145,18 @@ pub struct RenderOptions {
     /// Index into [`Route::steps`] of the state to mark with a dashed vertical line (the state
     /// of the breakdown); `None` draws no marker.
     pub marker: Option<usize>,
+}
+
+/// A span of route steps during which a monitor rule was active, marked on the RL-SHAP diagram.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Alarm {
+    /// Index into [`Route::steps`] where the rule fired.
+    pub from: usize,
+    /// Index where it cleared (or the last step).
+    pub to: usize,
+    /// ERROR (red) or WARN (orange).
+    pub error: bool,
+    pub rule: String,
 }
 
 /// What a panel of a figure shows.

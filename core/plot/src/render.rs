@@ -7,8 +7,8 @@ use crate::colormap::{self, bucket, bucket_colour, colormap, Rgb};
 use crate::font::{self, FAMILY};
 use crate::route::FeatureInfo;
 use crate::{
-    Figure, Format, Panel, PanelKind, PixelRect, PlotError, RenderOptions, Route, StepExplanation,
-    XAxis,
+    Alarm, Figure, Format, Panel, PanelKind, PixelRect, PlotError, RenderOptions, Route,
+    StepExplanation, XAxis,
 };
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -149,6 +149,28 @@ pub fn render_rl_shap(
     render(&RouteFigure::new(route, opts, true)?, format)
 }
 
+/// [`render_rl_shap`] with the spans during which monitor rules were active drawn as bands at
+/// the top of the action panel (red: ERROR, orange: WARN), each labelled with its rule.
+pub fn render_rl_shap_marked(
+    route: &Route,
+    opts: &RenderOptions,
+    alarms: &[Alarm],
+    format: Format,
+) -> Result<Figure, PlotError> {
+    route.validate_explained()?;
+    for a in alarms {
+        if a.from > a.to || a.to >= route.steps.len() {
+            return Err(PlotError::BadIndex {
+                index: a.to.max(a.from),
+                len: route.steps.len(),
+            });
+        }
+    }
+    let mut f = RouteFigure::new(route, opts, true)?;
+    f.alarms = alarms.to_vec();
+    render(&f, format)
+}
+
 /// The single-state breakdown (the paper's Fig. 4) of step `index` of the route: the base value,
 /// each feature's SHAP value as a step from the running sum, the model output, and the policy's
 /// action, all with their numbers.
@@ -233,6 +255,7 @@ struct RouteFigure<'a> {
     constant: Vec<bool>,
     x: Vec<f64>,
     x_range: (f64, f64),
+    alarms: Vec<Alarm>,
 }
 
 impl<'a> RouteFigure<'a> {
@@ -260,6 +283,7 @@ impl<'a> RouteFigure<'a> {
                 .collect(),
             x,
             x_range: (lo, hi),
+            alarms: Vec::new(),
         })
     }
 
@@ -514,6 +538,40 @@ impl<'a> RouteFigure<'a> {
             self.curve(&mut chart, BASE_LINE, 2, |j| {
                 self.explanation(j).map(|e| e.base_value)
             })?;
+            // Monitor alarms: one translucent band per rule, stacked from the top, labelled
+            // where the rule first fired.
+            let mut rows: Vec<&str> = Vec::new();
+            for a in &self.alarms {
+                let (row, first) = match rows.iter().position(|r| *r == a.rule) {
+                    Some(k) => (k, false),
+                    None => {
+                        rows.push(&a.rule);
+                        (rows.len() - 1, true)
+                    }
+                };
+                let top = 1.15 - 0.36 * row as f64;
+                let c = if a.error {
+                    Rgb(214, 39, 40)
+                } else {
+                    Rgb(255, 160, 0)
+                };
+                let (x0, x1) = (self.x[a.from], self.x[a.to]);
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x0, top - 0.34), (x1.max(x0), top)],
+                        rgb(c).mix(0.45).filled(),
+                    )))
+                    .map_err(draw_err)?;
+                if first {
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            format!("{} {}", if a.error { "ERROR" } else { "WARN" }, a.rule),
+                            (x0, top - 0.17),
+                            font(LABEL_SIZE).pos(Pos::new(HPos::Left, VPos::Center)),
+                        )))
+                        .map_err(draw_err)?;
+                }
+            }
         } else {
             self.curve(&mut chart, CURVE, 2, |j| Some(steps[j].action))?;
         }
