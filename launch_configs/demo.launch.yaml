@@ -14,7 +14,7 @@ launch:
   - arg: {name: background, default: "", description: "background CSV; empty: the model's own"}
   - arg: {name: bag, default: "bags/demo_{time}", description: "bag directory to record; {time} = start time"}
   - arg: {name: compression, default: none, description: "bag chunk compression: none, zstd or lz4"}
-  - arg: {name: subscribers, default: "3", description: "state subscribers sim_node waits for"}
+  - arg: {name: subscribers, default: "4", description: "state subscribers sim_node waits for"}
   - arg: {name: explanation_lag, default: "8", description: "lockstep: steps the explanations may lag behind; sim_node waits beyond (none lost when all stop at once)"}
   - executable:
       cmd: recorder_node --output $(var bag) --compression $(var compression)
@@ -28,6 +28,11 @@ launch:
   - executable:
       cmd: explainer_node --method $(var method) --model $(var model) --background $(var background)
       name: explainer_node
+      output: screen
+      sigterm_timeout: 60.0
+  - executable:
+      cmd: monitor_node --model $(var model) --background $(var background)
+      name: monitor_node
       output: screen
       sigterm_timeout: 60.0
   - executable:

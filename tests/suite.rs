@@ -191,7 +191,7 @@ fn launch_and_record(domain: u16, file: &str, dir: &Path, args: &[&str]) -> (See
         "launch",
         launch_file.to_str().unwrap(),
         &bag_arg,
-        "subscribers:=4",
+        "subscribers:=5",
     ];
     all.extend_from_slice(args);
     let mut launch = spawn("rlshap", &all, domain);

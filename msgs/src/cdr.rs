@@ -17,6 +17,10 @@ pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, MsgError> {
     let mut out = Vec::with_capacity(body.len() + 4);
     out.extend_from_slice(&CDR_LE);
     out.extend_from_slice(&body);
+    // RTPS carries serialized payloads padded to a multiple of 4 bytes (RustDDS pads on
+    // write), so that is what a reader receives and a bag records: encode the same bytes.
+    // CDR readers ignore the trailing padding.
+    out.resize(out.len().next_multiple_of(4), 0);
     Ok(out)
 }
 

@@ -188,7 +188,18 @@ fn every_message_type_agrees_with_its_msg_file() {
         status: Explanation::STATUS_OUTSIDE_TRAINING_RANGE,
         status_detail: "outside the training range: velocity = 41.2 m/s".into(),
     });
-    assert_eq!(EMBEDDED.len(), 10);
+    check(MonitorEvent {
+        header: header(6),
+        episode: 0,
+        step: 300,
+        rule_id: "speeding_velocity_pushes_up".into(),
+        kind: MonitorEvent::FIRED,
+        severity: MonitorEvent::ERROR,
+        margin: 0.25,
+        message: "speeding".into(),
+        features: vec!["velocity".into(), "current_speed_limit".into()],
+    });
+    assert_eq!(EMBEDDED.len(), 11);
 }
 
 #[test]

@@ -8,8 +8,8 @@ use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, ValueEnum};
 use rlshap_bag::{offered_qos_yaml, BagOptions, BagWriter, Compression, TopicSpec};
 use rlshap_msgs::{
-    schema_text, type_hash, AccelerationCommand, Clock, DiagnosticArray, Explanation, RosMsg,
-    SpeedLimitPreview, VehicleState,
+    schema_text, type_hash, AccelerationCommand, Clock, DiagnosticArray, Explanation, MonitorEvent,
+    RosMsg, SpeedLimitPreview, VehicleState,
 };
 use rlshap_node::qos::{clock_profile, diagnostics_profile, QosDurability, QosReliability};
 use rlshap_node::raw::RawSub;
@@ -103,7 +103,11 @@ fn known_topics(t: &Topics, q: &QosArgs) -> Result<Vec<(TopicSpec, ros2_client::
             spec::<AccelerationCommand>(&t.command, d, rel, tl)?,
             suite.clone(),
         ),
-        (spec::<Explanation>(&t.explanation, d, rel, tl)?, suite),
+        (
+            spec::<Explanation>(&t.explanation, d, rel, tl)?,
+            suite.clone(),
+        ),
+        (spec::<MonitorEvent>(&t.monitor_event, d, rel, tl)?, suite),
         (spec::<Clock>(&t.clock, 1, true, false)?, clock_profile()),
         (
             spec::<DiagnosticArray>(&t.diagnostics, 10, true, false)?,
@@ -346,7 +350,7 @@ mod tests {
     #[test]
     fn known_topics_have_schemas_and_hashes() {
         let k = known_topics(&Topics::default(), &QosArgs::default()).unwrap();
-        assert_eq!(k.len(), 6);
+        assert_eq!(k.len(), 7);
         assert!(k.iter().all(|(s, _)| s.type_hash.starts_with("RIHS01_")
             && s.schema.contains("MSG: builtin_interfaces/Time")));
     }

@@ -27,7 +27,7 @@ ROOT = HERE.parents[3]
 sys.path.insert(0, str(ROOT / "tests" / "python"))
 import jazzy_launch  # noqa: E402
 
-PROGRAMS = ["prog", "sim_node", "policy_node", "explainer_node", "recorder_node"]
+PROGRAMS = ["prog", "sim_node", "policy_node", "explainer_node", "recorder_node", "monitor_node"]
 
 
 def main():
