@@ -52,11 +52,14 @@ impl Command {
             Command::Rollout(_) => "rollout",
             Command::Explain(_) => "explain",
             Command::Launch(_) => "launch",
+            Command::LaunchGuard => "launch-guard",
             Command::Bag(_) => "bag",
             Command::Plot(_) => "plot",
             Command::Msgs(_) => "msgs",
             Command::Train(_) => "train",
             Command::Eval(_) => "eval",
+            Command::Monitor(_) => "monitor",
+            Command::MonitorValidate(_) => "monitor-validate",
             Command::ReproducePaper(_) => "reproduce-paper",
         }
     }
