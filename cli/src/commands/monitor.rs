@@ -92,7 +92,7 @@ pub fn replay(a: &MonitorArgs) -> Result<Replay> {
                 Input::State(s)
             }
             t if t == Explanation::TYPE_NAME => {
-                let e: Explanation = cdr::decode(&m.data).map_err(|e| bad(&m.topic, e))?;
+                let e = Explanation::decode_cdr(&m.data).map_err(|e| bad(&m.topic, e))?;
                 explanations += 1;
                 if a.write_profile.is_some() {
                     if shap_names.is_empty() {
