@@ -882,7 +882,9 @@ fn kill_int_of_every_node_at_once_loses_nothing() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    std::thread::sleep(Duration::from_secs(3));
+    // Long enough for some steps, short enough that the episode (exact SHAP, explanation lag
+    // 8: at least ~2 s for 749 steps on two fast cores) is not over.
+    std::thread::sleep(Duration::from_millis(800));
     interrupt_all(&mut nodes);
     let steps = steps_by_topic(&bag);
     let states = &steps[&t.state];

@@ -117,7 +117,7 @@ pub fn paper_route_states() -> Vec<f64> {
         .iter()
         .filter(|m| m.type_name == ExplanationMsg::TYPE_NAME)
         .map(|m| {
-            let e: ExplanationMsg = cdr::decode(&m.data).expect("explanation");
+            let e = ExplanationMsg::decode_cdr(&m.data).expect("explanation");
             (e.step, e.feature_values_normalized)
         })
         .collect();

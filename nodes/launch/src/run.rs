@@ -270,7 +270,7 @@ mod tests {
 
     #[test]
     fn a_failing_node_fails_the_launch() {
-        let f = parse("launch:\n  - executable: {cmd: sh -c 'exit 3', name: bad}\n  - executable: {cmd: sh -c 'trap \"exit 0\" INT; sleep 30 & wait', name: good}\n", &[]).unwrap();
+        let f = parse("launch:\n  - executable: {cmd: sh -c 'exit 3', name: bad}\n  - executable: {cmd: sh -c 'trap \"exit 0\" INT TERM; sleep 30 & wait', name: good}\n", &[]).unwrap();
         let r = run(&f, &opts()).unwrap();
         assert!(r.failed);
         assert_eq!(r.exits[0], ("bad".to_string(), Some(3)));
