@@ -9,7 +9,9 @@ use crate::core::{diagnostics, event_msg, BackgroundInfo, Input, MonitorCore};
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
 use rlshap_monitor::{Background, EventKind, RuleSet, Severity};
-use rlshap_msgs::{DiagnosticArray, DiagnosticStatus, Explanation, MonitorEvent, VehicleState};
+use rlshap_msgs::{
+    DiagnosticArray, DiagnosticStatus, Explanation, MonitorEvent, SpeedLimitPreview, VehicleState,
+};
 use rlshap_node::diag::Diag;
 use rlshap_node::qos::diagnostics_profile;
 use rlshap_node::shutdown::Shutdown;
@@ -91,6 +93,10 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let qos = args.node.qos.profile();
     let mut explanations = ros.subscription::<Explanation>(&topics.explanation, &qos)?;
     let mut states = ros.subscription::<VehicleState>(&topics.state, &qos)?;
+    // The previews are not needed (the explanation carries the preview features), but
+    // sim_node's `--wait-subscribers` counts subscribers of states and previews alike: a
+    // preview reader makes the monitor one of them, so it misses no first state.
+    let mut previews = ros.subscription::<SpeedLimitPreview>(&topics.preview, &qos)?;
     let events = ros.publisher::<MonitorEvent>(&topics.monitor_event, &qos)?;
     let diag = ros.publisher::<DiagnosticArray>(&topics.diagnostics, &diagnostics_profile())?;
     let mut ws = WaitSet::new()?;
@@ -124,6 +130,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             }
         }
         ws.wait(Duration::from_millis(50));
+        previews.drain();
         // States first: a step's state is published before its explanation.
         let mut inputs: Vec<Input> = states
             .drain()
