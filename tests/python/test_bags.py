@@ -186,11 +186,23 @@ DETERMINISTIC = ["/longicontrol/vehicle_state", "/longicontrol/speed_limit_previ
                  "/longicontrol/acceleration_command", "/clock"]
 
 
+def bag_typestore(reader):
+    """The bag's own embedded definitions of the suite's types, as a reader of a bag recorded
+    with an older message version (the committed bag predates Explanation.status) uses them."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for c in reader.connections:
+        if c.msgtype.startswith("longicontrol_msgs/"):
+            types.update(get_types_from_msg(c.msgdef.data, c.msgtype))
+    store.register(types)
+    return store
+
+
 def rosbags_payloads(bag):
     """Per topic, the raw payloads in order, and the decoded explanations, read by rosbags."""
-    store = typestore()
     raw_by_topic, expl = {}, []
     with Reader(bag) as reader:
+        store = bag_typestore(reader)
         for conn, _, raw in reader.messages():
             raw_by_topic.setdefault(conn.topic, []).append(bytes(raw))
             if conn.topic == "/longicontrol/explanation":
