@@ -178,6 +178,11 @@ impl<S> Filter<S> for DdsNoise {
         if !(dds(target) || dds(&m.log_target)) {
             return true;
         }
+        // ros2-client echoes every /rosout entry into tracing; the node has already logged the
+        // same line itself (`RosNode::log_at`), so the echo is a duplicate, not a DDS problem.
+        if target.starts_with("ros2_client::rosout") && m.text.starts_with("[rosout] (") {
+            return false;
+        }
         if harmless_dds_message(&m.text) {
             return false;
         }
