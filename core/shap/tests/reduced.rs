@@ -8,7 +8,7 @@ mod common;
 use common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rlshap_msgs::{cdr, Explanation as ExplanationMsg, RosMsg};
+use rlshap_msgs::{Explanation as ExplanationMsg, RosMsg};
 use rlshap_nn::model::ActorModel;
 use rlshap_nn::{Activation, Mlp};
 use rlshap_shap::{BackgroundSet, ExactExplainer, Explainer, FnModel};
