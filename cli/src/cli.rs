@@ -43,6 +43,8 @@ pub enum Command {
     /// Reproduce the paper's Figures 4 and 5 with its own agent: drive the paper route,
     /// explain every logged state with deep and exact SHAP, print the Figure-4 table.
     ReproducePaper(crate::commands::reproduce::ReproduceArgs),
+    /// DDS Security (SROS2): create keystores and enclaves, permissions from a policy file.
+    Security(crate::commands::security::SecurityArgs),
 }
 
 impl Command {
@@ -61,6 +63,7 @@ impl Command {
             Command::Monitor(_) => "monitor",
             Command::MonitorValidate(_) => "monitor-validate",
             Command::ReproducePaper(_) => "reproduce-paper",
+            Command::Security(_) => "security",
         }
     }
 }

@@ -11,8 +11,10 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("monitor_node: error: {e:#}");
-            // A bad rules file is bad input.
-            if e.downcast_ref::<rlshap_monitor::RuleError>().is_some() {
+            // A bad rules file or security enclave is bad input.
+            if e.downcast_ref::<rlshap_monitor::RuleError>().is_some()
+                || rlshap_node::security::is_security_error(&e)
+            {
                 ExitCode::from(2)
             } else {
                 ExitCode::FAILURE

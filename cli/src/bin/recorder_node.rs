@@ -11,7 +11,12 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("recorder_node: error: {e:#}");
-            ExitCode::FAILURE
+            // A missing or invalid security enclave is bad input.
+            if rlshap_node::security::is_security_error(&e) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

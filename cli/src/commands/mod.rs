@@ -8,6 +8,7 @@ pub mod msgs;
 pub mod plot;
 pub mod reproduce;
 pub mod rollout;
+pub mod security;
 pub mod train;
 
 use crate::cli::Command;
@@ -26,5 +27,6 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Monitor(a) => monitor::run(a),
         Command::MonitorValidate(a) => monitor_validate::run(a),
         Command::ReproducePaper(a) => reproduce::run(a),
+        Command::Security(a) => security::run(a),
     }
 }

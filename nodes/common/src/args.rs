@@ -14,6 +14,12 @@ pub struct NodeArgs {
     /// ROS_LOCALHOST_ONLY are honoured without it).
     #[arg(long)]
     pub loopback: bool,
+    /// DDS Security enclave of this node (ROS 2's `--enclave`; default `/`), used when
+    /// ROS_SECURITY_ENABLE=true: `$ROS_SECURITY_KEYSTORE/enclaves/<enclave>`.
+    /// ROS_SECURITY_ENCLAVE_OVERRIDE wins over it; ROS_SECURITY_STRATEGY=Enforce refuses to
+    /// start without it.
+    #[arg(long, value_name = "ENCLAVE")]
+    pub enclave: Option<String>,
     #[command(flatten)]
     pub qos: QosArgs,
 }

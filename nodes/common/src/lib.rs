@@ -13,6 +13,7 @@ pub mod model;
 pub mod qos;
 pub mod raw;
 pub mod ros;
+pub mod security;
 pub mod seq;
 pub mod shutdown;
 pub mod topics;

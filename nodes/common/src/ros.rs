@@ -49,8 +49,24 @@ impl RosNode {
         Self::on_domain(name, domain_id()?, loopback_only)
     }
 
+    /// [`RosNode::new`] with the node's common flags: `--loopback` and `--enclave` (DDS
+    /// Security as `ROS_SECURITY_*` say, see [`crate::security`]).
+    pub fn with_args(name: &str, args: &crate::NodeArgs) -> Result<RosNode> {
+        Self::build(name, domain_id()?, args.loopback, args.enclave.as_deref())
+    }
+
     /// [`RosNode::new`] on an explicit domain (tests run several suites side by side).
     pub fn on_domain(name: &str, domain: u16, loopback_only: bool) -> Result<RosNode> {
+        Self::build(name, domain, loopback_only, None)
+    }
+
+    /// A node on `domain`; `enclave` is its `--enclave` (None: ROS 2's default `/`).
+    pub fn build(
+        name: &str,
+        domain: u16,
+        loopback_only: bool,
+        enclave: Option<&str>,
+    ) -> Result<RosNode> {
         let discovery = Discovery::from_env(loopback_only)?;
         for w in &discovery.warnings {
             tracing::warn!("{w}");
@@ -68,12 +84,28 @@ impl RosNode {
             }
         };
         let builder = discovery.apply(rustdds::DomainParticipantBuilder::new(domain));
+        let (builder, security) = crate::security::apply(builder, enclave)?;
         crate::logging::participant_building();
         let built = builder.build();
         if built.is_err() {
             crate::logging::participant_build_failed();
         }
-        let dp = built.with_context(|| format!("creating a DDS participant on domain {domain}"))?;
+        let dp = match (built, &security) {
+            (Ok(dp), _) => dp,
+            // The DDS layer read and checked the enclave's files: a bad signature, CA or
+            // document is the operator's input, not a crash.
+            (Err(e), crate::security::Applied::Secure { enclave, .. }) => {
+                return Err(crate::security::SecurityStartError(format!(
+                    "DDS Security: enclave {enclave} rejected while creating the participant on \
+                     domain {domain}: {e}"
+                ))
+                .into())
+            }
+            (Err(e), _) => {
+                return Err(e)
+                    .with_context(|| format!("creating a DDS participant on domain {domain}"))
+            }
+        };
         let prefix = format!("{:?}", rustdds::RTPSEntity::guid(&dp).prefix);
         // No multicast is expected on this machine-only ranges (see `logging`).
         let no_multicast = matches!(
@@ -112,6 +144,7 @@ impl RosNode {
             domain,
             participant = dp_id(&ctx2),
             discovery = %discovery.describe(),
+            security = %security,
             "ROS 2 node up"
         );
         Ok(RosNode {

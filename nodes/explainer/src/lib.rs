@@ -108,7 +108,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let mut joined = Joined::new(&model, 256)?;
     let model_id = model.model_id();
 
-    let mut ros = RosNode::new("explainer_node", args.node.loopback)?;
+    let mut ros = RosNode::with_args("explainer_node", &args.node)?;
     let qos = args.node.qos.profile();
     let mut states = ros.subscription::<VehicleState>(&topics.state, &qos)?;
     let mut previews = ros.subscription::<SpeedLimitPreview>(&topics.preview, &qos)?;

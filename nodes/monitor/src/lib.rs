@@ -89,7 +89,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let n_rules = rules.rules.len();
     let mut core = MonitorCore::new(rules, bg);
 
-    let mut ros = RosNode::new("monitor_node", args.node.loopback)?;
+    let mut ros = RosNode::with_args("monitor_node", &args.node)?;
     let qos = args.node.qos.profile();
     let mut explanations = ros.subscription::<Explanation>(&topics.explanation, &qos)?;
     let mut states = ros.subscription::<VehicleState>(&topics.state, &qos)?;

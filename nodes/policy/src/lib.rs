@@ -39,7 +39,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let model = rlshap_node::model::load_arg(args.model.as_deref())?;
     let mut core = PolicyCore::new(model, args.fallback_action)?;
 
-    let mut ros = RosNode::new("policy_node", args.node.loopback)?;
+    let mut ros = RosNode::with_args("policy_node", &args.node)?;
     let qos = args.node.qos.profile();
     let mut states = ros.subscription::<VehicleState>(&topics.state, &qos)?;
     let mut previews = ros.subscription::<SpeedLimitPreview>(&topics.preview, &qos)?;

@@ -193,7 +193,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         Shutdown::catch_file_size_limit().context("catching SIGXFSZ (file size limit)")?;
     let mut bag = BagWriter::create(opts).map_err(|e| anyhow!("{e}"))?;
 
-    let ros = RosNode::new("recorder_node", args.node.loopback)?;
+    let ros = RosNode::with_args("recorder_node", &args.node)?;
     let dp = ros.participant();
     let poll = mio1::Poll::new().context("creating a poll")?;
     let mut subs = Vec::new();

@@ -173,7 +173,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     let env = source.env(cfg).map_err(anyhow::Error::msg)?;
     let mut core = SimCore::new(env, args.episodes);
 
-    let mut ros = RosNode::new("sim_node", args.node.loopback)?;
+    let mut ros = RosNode::with_args("sim_node", &args.node)?;
     let qos = args.node.qos.profile();
     let state = ros.publisher::<VehicleState>(&topics.state, &qos)?;
     let preview = ros.publisher::<SpeedLimitPreview>(&topics.preview, &qos)?;
