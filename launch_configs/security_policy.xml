@@ -3,7 +3,7 @@
      create_permission` reads it too). Each node gets the least it needs: its own topics,
      plus what every ros2-client node uses (/rosout, /parameter_events, /diagnostics out,
      /clock in, its parameter services). Only policy_node may publish the acceleration
-     command. `rlshap security create-keystore DIR --policy launch_configs/security_policy.xml`
+     command. `rlshap security create-keystore DIR` with this file as its policy option
      makes one enclave per node, /longicontrol/<node>. -->
 <policy version="0.2.0">
   <enclaves>
@@ -22,6 +22,7 @@
           <topics subscribe="ALLOW">
             <topic>/longicontrol/acceleration_command</topic>
             <topic>/longicontrol/explanation</topic>
+            <topic>/clock</topic>
           </topics>
           <services reply="ALLOW">
             <service>~/describe_parameters</service>
