@@ -32,9 +32,26 @@ pub fn domain_id() -> Result<u16> {
     }
 }
 
+/// Waits, when dropped, until the node's spinner thread has finished (bounded: a spinner that
+/// does not stop within two seconds is left to the process exit).
+struct SpinnerDone(std::sync::mpsc::Receiver<()>);
+
+impl Drop for SpinnerDone {
+    fn drop(&mut self) {
+        let _ = self.0.recv_timeout(Duration::from_secs(2));
+    }
+}
+
 /// A node of the suite.
+///
+/// Fields drop in order: the node (which tells the spinner to stop), then [`SpinnerDone`]
+/// (which waits for the spinner's endpoints to go), then this handle of the participant. The
+/// spinner's own handle is often the participant's last; without the wait, the participant's
+/// event loop could stop before the spinner's parameter services were removed, and RustDDS
+/// would log "Cannot remove Reader/Writer … Disconnected" at exit.
 pub struct RosNode {
-    pub node: Node,
+    node: Node,
+    _spinner: SpinnerDone,
     ctx: Context,
     name: String,
     discovery: Discovery,
@@ -101,10 +118,13 @@ impl RosNode {
             .map_err(|e| anyhow!("creating node '{name}': {e:?}"))?;
         // The spinner keeps the graph (matched peers) up to date.
         let spinner = node.spinner().map_err(|e| anyhow!("node spinner: {e:?}"))?;
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
         std::thread::Builder::new()
             .name(format!("{name}-spin"))
             .spawn(move || {
+                // `spin` consumes the spinner: its endpoints are gone when it returns.
                 let _ = futures::executor::block_on(spinner.spin());
+                let _ = done_tx.send(());
             })
             .context("starting the spinner thread")?;
         tracing::info!(
@@ -116,6 +136,7 @@ impl RosNode {
         );
         Ok(RosNode {
             node,
+            _spinner: SpinnerDone(done_rx),
             ctx: ctx2,
             name: name.to_string(),
             discovery,
