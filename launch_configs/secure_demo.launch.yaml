@@ -18,9 +18,10 @@ launch:
   - arg: {name: bag, default: "bags/secure_demo_{time}", description: "bag directory to record; {time} = start time"}
   - arg: {name: compression, default: none, description: "bag chunk compression: none, zstd or lz4"}
   - arg: {name: subscribers, default: "4", description: "state subscribers sim_node waits for"}
+  - arg: {name: record_topics, default: "/longicontrol/vehicle_state,/longicontrol/speed_limit_preview,/longicontrol/acceleration_command,/longicontrol/explanation,/longicontrol/monitor_event,/diagnostics", description: "topics to record: all of the demo's but /clock (see ARCHITECTURE.md, DDS Security)"}
   - arg: {name: explanation_lag, default: "8", description: "lockstep: steps the explanations may lag behind"}
   - executable:
-      cmd: recorder_node --enclave /longicontrol/recorder_node --output $(var bag) --compression $(var compression)
+      cmd: recorder_node --enclave /longicontrol/recorder_node --topics $(var record_topics) --output $(var bag) --compression $(var compression)
       name: recorder_node
       output: screen
       sigterm_timeout: 15.0

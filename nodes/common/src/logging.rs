@@ -76,7 +76,22 @@ pub fn own_participant(guid_prefix_hex: String, loopback_only: bool) {
 /// - "leave_multicast_group: …": leaving the discovery multicast group when a participant is
 ///   dropped fails where the group was joined on another interface (loopback-only, network
 ///   namespaces); the socket is closed right after, which leaves the group anyway.
+///
+/// With DDS Security (RustDDS's builtin plugins):
+/// - "Local reader|writer GUID {P …} and remote writer|reader GUID {P …} have incompatible
+///   security, ignoring the remote." with both GUIDs of one participant: it discovers its own
+///   builtin endpoints and rightly does not talk to itself.
+/// - The crypto-token exchange after a match: "Could not find a remote EndpointCryptoHandle …",
+///   "Failed to send message to readers|writers. Encoding failed: SecurityError { msg: \"Could
+///   not find a remote EndpointCryptoHandle …", "Failed to set remote … crypto tokens. Storing
+///   them & trying again later.", "Could not find EndpointSecurityAttributes for remote GUID …":
+///   harmless between endpoints of the same participant, and for a remote participant during
+///   [`KEY_EXCHANGE_GRACE`] after it is first named (the tokens follow the match). Later they are
+///   real (a reader that never gets its keys) and reported.
 pub fn harmless_dds_message(msg: &str) -> bool {
+    if is_security_noise(msg) {
+        return true;
+    }
     if msg.starts_with("leave_multicast_group:") {
         return true;
     }
@@ -108,6 +123,69 @@ pub fn harmless_dds_message(msg: &str) -> bool {
         return false;
     }
     false
+}
+
+/// How long after a remote participant is first named its key exchange may still be going on.
+pub const KEY_EXCHANGE_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// Remote participants (GUID prefixes) named by a key-exchange message, and when first.
+static KEY_EXCHANGES: Mutex<Vec<(String, std::time::Instant)>> = Mutex::new(Vec::new());
+
+/// The GUID prefixes a message names (`GUID {<hex>`), in order.
+fn guid_prefixes(msg: &str) -> Vec<String> {
+    msg.split("GUID {")
+        .skip(1)
+        .map(|r| {
+            r.chars()
+                .take_while(char::is_ascii_hexdigit)
+                .collect::<String>()
+        })
+        .filter(|p| p.len() == 24)
+        .collect()
+}
+
+fn is_security_noise(msg: &str) -> bool {
+    let prefixes = guid_prefixes(msg);
+    if prefixes.is_empty() {
+        return false;
+    }
+    let same_participant = prefixes.iter().all(|p| *p == prefixes[0]);
+    if msg.ends_with("have incompatible security, ignoring the remote.") {
+        return same_participant && prefixes.len() == 2;
+    }
+    let key_exchange = msg.starts_with("Could not find a remote EndpointCryptoHandle for the")
+        || (msg.starts_with("Failed to send message to ")
+            && msg.contains("Encoding failed: SecurityError { msg: \"Could not find a remote EndpointCryptoHandle"))
+        || (msg.starts_with("Failed to set remote ")
+            && msg.contains("crypto tokens. Storing them & trying again later."))
+        || msg.starts_with("Could not find EndpointSecurityAttributes for remote GUID");
+    if !key_exchange {
+        return false;
+    }
+    let own = OWN_PARTICIPANTS
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .clone();
+    if same_participant && (own.contains(&prefixes[0]) || BUILDING.load(Ordering::SeqCst) > 0) {
+        return true;
+    }
+    // The remote participant: the one that is not ours (else the last named).
+    let remote = prefixes
+        .iter()
+        .find(|p| !own.contains(p))
+        .or(prefixes.last())
+        .cloned()
+        .unwrap_or_default();
+    let now = std::time::Instant::now();
+    let mut seen = KEY_EXCHANGES.lock().unwrap_or_else(PoisonError::into_inner);
+    let first = match seen.iter().find(|(p, _)| *p == remote) {
+        Some((_, t)) => *t,
+        None => {
+            seen.push((remote, now));
+            now
+        }
+    };
+    now.duration_since(first) < KEY_EXCHANGE_GRACE
 }
 
 /// WARN and ERROR messages of the DDS stack so far (harmless ones not counted).
@@ -243,7 +321,15 @@ mod tests {
         ] {
             assert!(harmless_dds_message(m), "{m}");
         }
+        // Security: own endpoints, and a key exchange in its first seconds.
         for m in [
+            "Local reader GUID {0112aabbccddeeff00112233 EntityId::SPDP_BUILTIN_PARTICIPANT_READER} and remote writer GUID {0112aabbccddeeff00112233 EntityId::SPDP_BUILTIN_PARTICIPANT_WRITER} have incompatible security, ignoring the remote.",
+            "Could not find a remote EndpointCryptoHandle for the (local_endpoint_guid, proxy_guid) pair (GUID {0112aabbccddeeff00112233 EntityId {[0, 0, 19] EntityKind::WRITER_NO_KEY_USER_DEFINED}}, GUID {77aabbccddeeff0011223344 EntityId {[0, 0, 22] EntityKind::READER_NO_KEY_USER_DEFINED}})",
+        ] {
+            assert!(harmless_dds_message(m), "{m}");
+        }
+        for m in [
+            "Local reader GUID {0112aabbccddeeff00112233 EntityId::SPDP_BUILTIN_PARTICIPANT_READER} and remote writer GUID {55aabbccddeeff0011223344 EntityId::SPDP_BUILTIN_PARTICIPANT_WRITER} have incompatible security, ignoring the remote.",
             "send_message_to_readers: No locators for RtpsReaderProxy { remote_reader_guid: GUID {0112ccddccddeeff00112233 EntityId::SEDP_BUILTIN_TOPIC_READER}, …",
             "update_writer_proxy - QoS mismatch Reliability",
             "Inconsistent topic update from GUID {…}: type was: \"a\" new type: \"b\"",

@@ -56,6 +56,7 @@ pub struct RosNode {
     name: String,
     discovery: Discovery,
     _relay: Option<PeerRelay>,
+    secured: bool,
 }
 
 impl RosNode {
@@ -174,7 +175,13 @@ impl RosNode {
             name: name.to_string(),
             discovery,
             _relay: relay,
+            secured: matches!(security, crate::security::Applied::Secure { .. }),
         })
+    }
+
+    /// Whether the participant runs with DDS Security.
+    pub fn secured(&self) -> bool {
+        self.secured
     }
 
     pub fn name(&self) -> &str {

@@ -227,8 +227,12 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         );
         io.explanations = None;
     }
-    // Let the peers' side of the match settle before the first sample.
-    std::thread::sleep(Duration::from_millis(300));
+    // Let the peers' side of the match settle before the first sample. With DDS Security,
+    // RustDDS reports a match before the endpoints' crypto tokens are exchanged, and a sample
+    // written in between is not sent to that reader at all (not even resent: "Could not find
+    // a remote EndpointCryptoHandle"); the exchange between the peers takes well under 1 s here.
+    let settle = if io.ros.secured() { 2000 } else { 300 };
+    std::thread::sleep(Duration::from_millis(settle));
     ros_log!(
         io.ros,
         LogLevel::Info,
