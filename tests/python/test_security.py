@@ -92,7 +92,8 @@ class Intruder:
     """An insecure Cyclone participant: reads the suite's topics and publishes braking commands
     for every step, over and over."""
 
-    def __init__(self, domain):
+    def __init__(self, domain, publish=True):
+        self.publish = publish
         self.dp = DomainParticipant(domain)
         self.readers = {name: DataReader(self.dp, Topic(self.dp, f"rt/longicontrol/{name}", ty, qos=QOS), qos=QOS)
                         for name, ty in [("vehicle_state", VehicleState), ("acceleration_command", AccelerationCommand),
@@ -107,8 +108,10 @@ class Intruder:
     def run(self):
         while not self.stop:
             for name, r in self.readers.items():
-                self.got[name] += sum(1 for s in r.take(N=1000) if s is not None)
-            for step in range(0, 800, 4):
+                # Its own commands come back to it locally; only the suite's samples count.
+                self.got[name] += sum(1 for s in r.take(N=1000)
+                                      if s is not None and getattr(s, "model_id", "") != "intruder")
+            for step in range(0, 800, 4) if self.publish else []:
                 self.writer.write(AccelerationCommand(episode=0, step=step, action=-1.0, model_id="intruder"))
                 self.sent += 1
             time.sleep(0.05)
@@ -143,8 +146,9 @@ def test_secure_demo_explains_every_step_and_an_insecure_participant_gets_nothin
     capture = can_capture()
     marker = b"ddpg_longicontrol-"  # in every command and explanation payload of the suite
 
-    # Control: the plain demo with the same listener; it receives, and the payloads are plain.
-    intruder = Intruder(domain)
+    # Control: the plain demo with the same listener (not publishing: on a plain domain its
+    # commands would be obeyed); it receives, and the payloads are plain on the wire.
+    intruder = Intruder(domain, publish=False)
     cap = Capture() if capture else None
     plain, plain_s, _ = run_demo("demo.launch.yaml", domain, tmp_path)
     plain_wire = cap.finish() if cap else b""
@@ -169,11 +173,18 @@ def test_secure_demo_explains_every_step_and_an_insecure_participant_gets_nothin
     assert got == {"vehicle_state": 0, "acceleration_command": 0, "explanation": 0}, got
     assert intruder.sent > 1000
     assert returns(log) == returns(plain.stdout + plain.stderr)
-    assert " ERROR " not in log, [ln for ln in log.splitlines() if " ERROR " in ln][:5]
+    # What the nodes say about the intruder: its rejected messages, once per 10 s and node.
+    problems = [ln for ln in log.splitlines() if re.search(r"Z\s+(WARN|ERROR) ", ln)]
+    other = [ln for ln in problems if "Received an unprotected message" not in ln
+             and "unprotected messages rejected" not in ln
+             and "WARN outside_background fired" not in ln]  # the monitor's finding, as in the plain demo
+    assert not other, other[:10]
+    assert 0 < len(problems) < 100, len(problems)
     if capture:
         assert len(secure_wire) > 100_000
         assert marker not in secure_wire
-        assert b"intruder" in secure_wire  # the insecure peer's own traffic is plain: the capture works
+        # The insecure peer's own discovery is plain text (its topic names): the capture sees it.
+        assert b"rt/longicontrol/acceleration_command" in secure_wire
     info = subprocess.run([RLSHAP, "bag", "info", str(bag)], capture_output=True, text=True)
     assert "Topic: /longicontrol/explanation" in info.stdout
     print(f"lockstep demo wall time: plain {plain_s:.1f} s, secure {secure_s:.1f} s", file=sys.stderr)

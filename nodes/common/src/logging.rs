@@ -188,6 +188,43 @@ fn is_security_noise(msg: &str) -> bool {
     now.duration_since(first) < KEY_EXCHANGE_GRACE
 }
 
+/// Rejected traffic of an unauthenticated participant (DDS Security): logged at most once per
+/// [`REJECTION_LOG_INTERVAL`], each one counted (the count and the latest show in /diagnostics).
+pub const REJECTION_LOG_INTERVAL: std::time::Duration = std::time::Duration::from_secs(10);
+static LAST_REJECTION_LOGGED: Mutex<Option<std::time::Instant>> = Mutex::new(None);
+static REJECTIONS: AtomicU64 = AtomicU64::new(0);
+
+/// Whether `msg` is a security rejection already logged within the interval (so not printed).
+fn repeated_rejection(msg: &str) -> bool {
+    if !msg.starts_with("Received an unprotected message containing") {
+        return false;
+    }
+    let n = REJECTIONS.fetch_add(1, Ordering::Relaxed) + 1;
+    let now = std::time::Instant::now();
+    let mut last = LAST_REJECTION_LOGGED
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner);
+    match *last {
+        Some(t) if now.duration_since(t) < REJECTION_LOG_INTERVAL => true,
+        _ => {
+            *last = Some(now);
+            if n > 1 {
+                tracing::warn!(
+                    "DDS Security: {n} unprotected messages rejected so far (an unauthenticated \
+                     participant on the domain; logged once per {} s)",
+                    REJECTION_LOG_INTERVAL.as_secs()
+                );
+            }
+            false
+        }
+    }
+}
+
+/// Unprotected messages rejected by DDS Security so far.
+pub fn security_rejections() -> u64 {
+    REJECTIONS.load(Ordering::Relaxed)
+}
+
 /// WARN and ERROR messages of the DDS stack so far (harmless ones not counted).
 static DDS_PROBLEMS: AtomicU64 = AtomicU64::new(0);
 /// The latest of them not yet reported on `/diagnostics`.
@@ -267,7 +304,7 @@ impl<S> Filter<S> for DdsNoise {
         if *event.metadata().level() <= tracing::Level::WARN {
             record_dds_problem(&m.text);
         }
-        true
+        !repeated_rejection(&m.text)
     }
 }
 
