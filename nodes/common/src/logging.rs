@@ -87,7 +87,9 @@ pub fn own_participant(guid_prefix_hex: String, loopback_only: bool) {
 ///   them & trying again later.", "Could not find EndpointSecurityAttributes for remote GUID …":
 ///   harmless between endpoints of the same participant, and for a remote participant during
 ///   [`KEY_EXCHANGE_GRACE`] after it is first named (the tokens follow the match). Later they are
-///   real (a reader that never gets its keys) and reported.
+///   real (a reader that never gets its keys) and reported. Likewise "Received handshake message
+///   that is not related to the message that we have sent. Ignoring." (both sides began the
+///   handshake at once; one completes).
 pub fn harmless_dds_message(msg: &str) -> bool {
     if is_security_noise(msg) {
         return true;
@@ -145,6 +147,14 @@ fn guid_prefixes(msg: &str) -> Vec<String> {
 }
 
 fn is_security_noise(msg: &str) -> bool {
+    // Both sides began the handshake at once; the stale reply is ignored and one handshake
+    // completes (harmless during the key exchange of that peer).
+    if let Some(p) = msg.strip_prefix(
+        "Received handshake message that is not related to the message that we have sent. \
+         Ignoring. Remote guid prefix: ",
+    ) {
+        return in_key_exchange(p.trim().to_string());
+    }
     let prefixes = guid_prefixes(msg);
     if prefixes.is_empty() {
         return false;
@@ -176,6 +186,11 @@ fn is_security_noise(msg: &str) -> bool {
         .or(prefixes.last())
         .cloned()
         .unwrap_or_default();
+    in_key_exchange(remote)
+}
+
+/// Whether the remote participant `remote` was first named less than [`KEY_EXCHANGE_GRACE`] ago.
+fn in_key_exchange(remote: String) -> bool {
     let now = std::time::Instant::now();
     let mut seen = KEY_EXCHANGES.lock().unwrap_or_else(PoisonError::into_inner);
     let first = match seen.iter().find(|(p, _)| *p == remote) {
