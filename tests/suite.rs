@@ -212,6 +212,15 @@ fn launch_and_record(domain: u16, file: &str, dir: &Path, args: &[&str]) -> (See
 fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
     let dir = tempfile::tempdir().unwrap();
     let (seen, log) = launch_and_record(61, "demo.launch.yaml", dir.path(), &[]);
+    // A clean run: no ERROR or WARN line from any node, and no colour in a log that is no
+    // terminal (the monitor's finding on the route's 120 km/h stretch is logged at INFO).
+    for line in log.lines() {
+        assert!(
+            !line.contains(" WARN ") && !line.contains(" ERROR "),
+            "a clean demo run logged: {line}\n{log}"
+        );
+    }
+    assert!(!log.contains('\u{1b}'), "ANSI escape in the log:\n{log}");
 
     let n = seen.terminal_step().expect("the route was finished");
     assert!(n > 300, "{n} steps");

@@ -42,8 +42,46 @@ pub struct Args {
     /// On shutdown, stop after this long (seconds) at most.
     #[arg(long, default_value_t = 60.0)]
     pub drain_timeout_s: f64,
+    /// How a rule's event is logged. `info` (default): at INFO, with the rule's severity in the
+    /// text, since an event is a finding about the explanations, published with its severity
+    /// on `/longicontrol/monitor_event` and `/diagnostics`; WARN and ERROR lines stay for this
+    /// node's own problems (undecodable or invalid input, failed publishing). `severity`: at
+    /// the rule's severity, for a deployment whose log is its alarm channel.
+    #[arg(long, value_enum, default_value_t = EventLogLevel::Info)]
+    pub event_log_level: EventLogLevel,
     #[command(flatten)]
     pub node: NodeArgs,
+}
+
+/// How monitor events are logged (see [`Args::event_log_level`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum EventLogLevel {
+    /// Every event at INFO.
+    Info,
+    /// A fired event at its rule's severity, a cleared one at INFO.
+    Severity,
+}
+
+/// The log level and text of a rule's event.
+fn event_log(ev: &rlshap_monitor::Event, how: EventLogLevel) -> (LogLevel, String) {
+    let verb = match ev.kind {
+        EventKind::Fired => "fired",
+        EventKind::Cleared => "cleared",
+    };
+    let level = match (how, ev.kind, ev.severity) {
+        (EventLogLevel::Info, _, _) | (_, EventKind::Cleared, _) => LogLevel::Info,
+        (EventLogLevel::Severity, _, Severity::Warn) => LogLevel::Warn,
+        (EventLogLevel::Severity, _, Severity::Error) => LogLevel::Error,
+    };
+    let text = format!(
+        "rule {} ({}) {verb} at step {} (margin {:.4}): {}",
+        ev.rule,
+        ev.severity.name().to_lowercase(),
+        ev.step,
+        ev.margin,
+        ev.message
+    );
+    (level, text)
 }
 
 /// The feature names rules may use: every feature the simulator provides.
@@ -159,22 +197,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             }
             for ev in out.events {
                 changed = true;
-                let level = match (ev.kind, ev.severity) {
-                    (EventKind::Cleared, _) => LogLevel::Info,
-                    (_, Severity::Warn) => LogLevel::Warn,
-                    (_, Severity::Error) => LogLevel::Error,
-                };
-                let verb = match ev.kind {
-                    EventKind::Fired => "fired",
-                    EventKind::Cleared => "cleared",
-                };
-                ros.log(
-                    level,
-                    &format!(
-                        "{} {} {verb} at step {} (margin {:.4}): {}",
-                        ev.severity, ev.rule, ev.step, ev.margin, ev.message
-                    ),
-                );
+                let (level, text) = event_log(&ev, args.event_log_level);
+                ros.log(level, &text);
                 if ev.kind == EventKind::Fired {
                     last_message.insert(ev.rule.clone(), ev.message.clone());
                 }
@@ -222,7 +246,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     ros.log(
         LogLevel::Info,
         &format!(
-            "stopping: {} records, {} events ({} ERROR fired), {} invalid",
+            "stopping: {} records, {} events ({} of error severity fired), {} invalid",
             core.records(),
             core.events,
             core.errors_fired,
@@ -231,4 +255,43 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     );
     std::thread::sleep(Duration::from_millis(200));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn event(kind: EventKind, severity: Severity) -> rlshap_monitor::Event {
+        rlshap_monitor::Event {
+            rule: "outside_background".into(),
+            severity,
+            kind,
+            episode: 0,
+            step: 101,
+            time: 10.1,
+            margin: 0.1,
+            message: "state outside".into(),
+            features: vec![],
+        }
+    }
+
+    #[test]
+    fn events_log_at_info_by_default_and_at_their_severity_on_request() {
+        let fired = event(EventKind::Fired, Severity::Warn);
+        let (level, text) = event_log(&fired, EventLogLevel::Info);
+        assert_eq!(level, LogLevel::Info);
+        assert_eq!(
+            text,
+            "rule outside_background (warn) fired at step 101 (margin 0.1000): state outside"
+        );
+        assert!(!text.contains("WARN"));
+        assert_eq!(event_log(&fired, EventLogLevel::Severity).0, LogLevel::Warn);
+        let err = event(EventKind::Fired, Severity::Error);
+        assert_eq!(event_log(&err, EventLogLevel::Severity).0, LogLevel::Error);
+        let cleared = event(EventKind::Cleared, Severity::Error);
+        assert_eq!(
+            event_log(&cleared, EventLogLevel::Severity).0,
+            LogLevel::Info
+        );
+    }
 }
