@@ -111,21 +111,7 @@ impl Bag {
     /// or chunk in memory.
     pub fn for_each_message(&self, mut f: impl FnMut(MessageRef<'_>) -> Result<()>) -> Result<()> {
         for file in &self.files {
-            let mut info = StreamInfo::default();
-            let mut inner: Option<BagError> = None;
-            let res = mcap_read::stream(file, End::Complete, &mut info, |v| {
-                f(message_ref(&v)).map_err(|e| {
-                    inner = Some(e);
-                    mcap_read::McapReadError {
-                        offset: 0,
-                        message: "stopped".into(),
-                    }
-                })
-            });
-            if let Some(e) = inner {
-                return Err(e);
-            }
-            res.map_err(|e| format_err(file, e))?;
+            stream_messages(file, |v| f(message_ref(&v)))?;
         }
         Ok(())
     }
@@ -366,33 +352,38 @@ pub fn recover(input: &Path, out_dir: &Path) -> Result<RecoverReport> {
 pub fn rewrite(bag: &Bag, opts: BagOptions) -> Result<BagMetadata> {
     let mut w = BagWriter::create(opts)?;
     for file in &bag.files {
-        let mut info = StreamInfo::default();
         let mut declared: BTreeMap<u16, ()> = BTreeMap::new();
-        let mut write_err: Option<BagError> = None;
-        let res = mcap_read::stream(file, End::Complete, &mut info, |v| {
-            let mut step = || -> Result<()> {
-                if declared.insert(v.channel.id, ()).is_none() {
-                    w.add_topic(spec_of(v.channel, v.schema))?;
-                }
-                w.write(
-                    &v.channel.topic,
-                    v.message.log_time,
-                    v.message.publish_time,
-                    v.message.data,
-                )
-            };
-            step().map_err(|e| {
-                write_err = Some(e);
-                mcap_read::McapReadError {
-                    offset: 0,
-                    message: "stopped".into(),
-                }
-            })
-        });
-        if let Some(e) = write_err {
-            return Err(e);
-        }
-        res.map_err(|e| format_err(file, e))?;
+        stream_messages(file, |v| {
+            if declared.insert(v.channel.id, ()).is_none() {
+                w.add_topic(spec_of(v.channel, v.schema))?;
+            }
+            w.write(
+                &v.channel.topic,
+                v.message.log_time,
+                v.message.publish_time,
+                v.message.data,
+            )
+        })?;
     }
     w.finish()
+}
+
+/// Streams every message of the complete file `file` into `f`; the first error of `f` stops
+/// the stream and is returned as it is, a reader error names the file.
+fn stream_messages(file: &Path, mut f: impl FnMut(MessageView<'_>) -> Result<()>) -> Result<()> {
+    let mut info = StreamInfo::default();
+    let mut inner: Option<BagError> = None;
+    let res = mcap_read::stream(file, End::Complete, &mut info, |v| {
+        f(v).map_err(|e| {
+            inner = Some(e);
+            mcap_read::McapReadError {
+                offset: 0,
+                message: "stopped".into(),
+            }
+        })
+    });
+    if let Some(e) = inner {
+        return Err(e);
+    }
+    res.map_err(|e| format_err(file, e))
 }
