@@ -1,4 +1,4 @@
-//! Enables the AVX-512 GEMM kernel in `src/gemm.rs` on toolchains that have the AVX-512
+//! Enables the AVX-512 GEMM kernel in `src/gemm/kernels/avx512.rs` on toolchains that have the AVX-512
 //! intrinsics (Rust 1.89+); older toolchains (the MSRV is 1.85) build the portable path.
 
 fn main() {
