@@ -1,3 +1,5 @@
+//! The `rlshap` command line (clap derive): global flags and the subcommands.
+
 use clap::{Parser, Subcommand};
 
 /// rlshap: drive the LongiControl vehicle with a trained RL policy and explain every action

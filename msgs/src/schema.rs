@@ -1,3 +1,5 @@
+//! The `ros2msg` schema text of a type, as rosbag2 writes it into MCAP.
+
 use crate::registry::{short, Registry};
 use crate::MsgError;
 

@@ -1,3 +1,5 @@
+//! `explainer_node`: parses its flags and runs `rlshap_explainer_node::run` (thin main).
+
 use clap::Parser;
 use std::process::ExitCode;
 

@@ -1,3 +1,5 @@
+//! `monitor_node`: parses its flags and runs `rlshap_monitor_node::run` (thin main).
+
 use clap::Parser;
 use std::process::ExitCode;
 

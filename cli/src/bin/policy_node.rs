@@ -1,3 +1,5 @@
+//! `policy_node`: parses its flags and runs `rlshap_policy_node::run` (thin main).
+
 use clap::Parser;
 use std::process::ExitCode;
 

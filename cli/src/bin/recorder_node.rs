@@ -1,3 +1,5 @@
+//! `recorder_node`: parses its flags and runs `rlshap_recorder_node::run` (thin main).
+
 use clap::Parser;
 use std::process::ExitCode;
 

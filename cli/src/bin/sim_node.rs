@@ -1,3 +1,5 @@
+//! `sim_node`: parses its flags and runs `rlshap_sim_node::run` (thin main).
+
 use clap::Parser;
 use std::process::ExitCode;
 

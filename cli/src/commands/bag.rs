@@ -1,3 +1,5 @@
+//! `rlshap bag info|check|recover|rewrite`: inspect, decode-check, recover and rewrite bags.
+
 use crate::error::input;
 use anyhow::Result;
 use clap::{Args, Subcommand};

@@ -1,3 +1,5 @@
+//! One module per subcommand; [`run`] dispatches.
+
 pub mod bag;
 pub mod eval;
 pub mod explain;

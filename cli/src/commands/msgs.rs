@@ -1,3 +1,5 @@
+//! `rlshap msgs`: the embedded `.msg` definitions, their `ros2msg` schemas and RIHS01 hashes.
+
 use crate::error::input;
 use anyhow::Result;
 use clap::Args;

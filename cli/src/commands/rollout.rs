@@ -1,3 +1,6 @@
+//! `rlshap rollout`: one episode with a policy (a model or an actions file) on a chosen track,
+//! written as a reference-format CSV.
+
 use crate::error::input;
 use crate::io::{read, write_atomic};
 use anyhow::{Context, Result};

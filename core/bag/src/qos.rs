@@ -1,3 +1,5 @@
+//! The QoS profile YAML that rosbag2 stores per topic (`offered_qos_profiles`).
+
 /// The `offered_qos_profiles` YAML that Jazzy writes for a publisher with the given history
 /// depth, reliability and durability (infinite deadline, lifespan and lease).
 pub fn offered_qos_yaml(depth: usize, reliable: bool, transient_local: bool) -> String {

@@ -1,3 +1,6 @@
+//! The bag writer: MCAP files (profile ros2, chunks, indexes, statistics, split by size) and
+//! `metadata.yaml` at `finish()`.
+
 use crate::metadata::{BagMetadata, FileInfo, TopicMetadata};
 use crate::{io_err, BagError, Result};
 use std::collections::BTreeMap;

@@ -1,3 +1,5 @@
+//! Bags written by [`BagWriter`] read back with the same counts, payloads and metadata.
+
 #![allow(clippy::unwrap_used)]
 
 use rlshap_bag::*;

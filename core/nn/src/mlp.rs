@@ -1,3 +1,5 @@
+//! Dense networks: [`Layer`], [`Activation`] and [`Mlp`] with single and batched forward passes.
+
 use crate::Scalar;
 use nalgebra::{DMatrix, DVector};
 

@@ -1,3 +1,5 @@
+//! The float types networks run in ([`Scalar`]: f32 and f64) and their GEMM and Adam kernels.
+
 use crate::gemm::{dgemm, dgemm_bias, sgemm, sgemm_bias};
 
 /// The floating-point types networks are computed in: f32 (training, control) and f64

@@ -1,3 +1,5 @@
+//! [`ShapError`], the explainers' one error type.
+
 use thiserror::Error;
 
 /// Everything that can go wrong when building an explainer or explaining a state. All of it is

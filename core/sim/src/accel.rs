@@ -1,3 +1,6 @@
+//! The acceleration tables: an action in [−1, 1] to an acceleration at a speed, from the BMW
+//! i3's power limits (docs/longicontrol-spec.md §2).
+
 use crate::vehicle::*;
 
 const GRID: usize = 38; // velocities 0, 1, …, 37 m/s

@@ -1,3 +1,5 @@
+//! Actions files: one action per line, for replaying a fixed policy.
+
 use crate::ActionsError;
 
 /// Parses an actions file: one action per line, blank lines and `#` comments ignored.

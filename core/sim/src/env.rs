@@ -1,3 +1,6 @@
+//! The LongiControl environment: [`Env`] with reset/step, vehicle state, reward terms and
+//! termination, as the original Python environment computes them.
+
 use crate::accel::AccelTables;
 use crate::features::Observation;
 use crate::power::PowerModel;

@@ -1,3 +1,5 @@
+//! Errors of the simulator crate: unusable tracks and actions files.
+
 use thiserror::Error;
 
 /// A track description that cannot be used.

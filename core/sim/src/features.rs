@@ -1,3 +1,5 @@
+//! The observation's features: names, bounds, units, labels and order.
+
 /// A state feature of the LongiControl observation, in the original's order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Feature {

@@ -1,3 +1,5 @@
+//! Float formatting like Python's `repr`, so our CSVs match the reference trajectories textually.
+
 /// Formats a float like Python's `repr`: the shortest string that round-trips, in fixed
 /// notation for decimal exponents in [−4, 16) and scientific (`1e-05`, `1.5e+16`) otherwise.
 /// The reference trajectories are written this way, so our CSVs match them textually.

@@ -1,3 +1,6 @@
+//! The BMW i3 power model: a small MLP from (speed, acceleration) to electric power, with its
+//! embedded weights.
+
 use serde::Deserialize;
 
 /// The embedded weights of the BMW i3 2014 power model (copied from the original environment).

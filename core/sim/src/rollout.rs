@@ -1,3 +1,5 @@
+//! Rollouts: a recorded episode and its reference-format CSV.
+
 use crate::env::{Env, Step, VehicleState};
 use crate::features::Observation;
 use crate::fmt::py_repr;

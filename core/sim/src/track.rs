@@ -1,3 +1,6 @@
+//! Tracks: speed-limit signs along the route, the presets, random tracks from the original's
+//! MT19937 stream, and JSON track files.
+
 use crate::{TrackError, SENSOR_RANGE};
 use serde_json::Value;
 

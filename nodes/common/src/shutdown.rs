@@ -1,3 +1,5 @@
+//! Shutdown on SIGINT/SIGTERM: a flag the nodes check in their loops.
+
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 

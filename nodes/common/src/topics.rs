@@ -1,3 +1,5 @@
+//! The suite's topic names under one namespace.
+
 /// The suite's topic names under one namespace (default `/longicontrol`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Topics {
