@@ -336,8 +336,8 @@ mod tests {
       <profiles>
         <profile ns="/ns" node="talker">
           <topics publish="ALLOW"><topic>chatter</topic><topic>/abs</topic></topics>
-          <topics subscribe="DENY"><topic>~private</topic></topics>
-          <services reply="ALLOW"><service>~get_parameters</service></services>
+          <topics subscribe="DENY"><topic>~/private</topic></topics>
+          <services reply="ALLOW"><service>~/get_parameters</service></services>
           <actions call="ALLOW"><action>/fib</action></actions>
         </profile>
       </profiles>
@@ -381,7 +381,7 @@ mod tests {
         .expect_err("bad qualifier");
         let m = e.to_string();
         assert!(
-            m.starts_with("p.xml: line 6") && m.contains("ALLOW or DENY"),
+            m.starts_with("p.xml: line 7 column") && m.contains("ALLOW or DENY"),
             "{m}"
         );
         assert!(Policy::parse("<policy><enclaves>", Path::new("p.xml")).is_err());
