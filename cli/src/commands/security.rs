@@ -51,6 +51,7 @@ pub struct DomainArg {
     pub domain_id: Option<u16>,
 }
 
+#[cfg(feature = "security")]
 impl DomainArg {
     fn resolve(&self) -> Result<String> {
         match self.domain_id {

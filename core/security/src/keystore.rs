@@ -378,7 +378,7 @@ mod tests {
             .next()
             .expect("cn");
         assert_eq!(
-            cn.data().as_utf8().expect("utf8").to_string(),
+            cn.data().to_string().expect("utf-8"),
             "/longicontrol/sim_node"
         );
         // The signature verifies against the CA as a DDS implementation checks it.
