@@ -247,7 +247,7 @@ def test_a_node_without_publish_rights_on_the_command_topic_cannot_command(tmp_p
     time.sleep(4)  # sim_node settles 2 s, then re-sends the unanswered state every 200 ms
     sim.terminate()
     out, _ = sim.communicate(timeout=30)
-    assert rogue.returncode != 0
+    assert rogue.returncode == 2, rogue.stderr
     assert "security=enclave /rogue" in rogue.stderr
     assert "acceleration_command" in rogue.stderr.strip().splitlines()[-1]
     assert "not allowed" in rogue.stderr.lower()

@@ -42,6 +42,19 @@ impl Drop for SpinnerDone {
     }
 }
 
+/// A publisher or subscription that could not be created; the permissions refusing it are the
+/// operator's input (exit 2), see [`crate::security`].
+fn endpoint_error(what: &str, topic: &str, e: String) -> anyhow::Error {
+    if e.contains("not allowed by security") {
+        crate::security::SecurityStartError(format!(
+            "{what} {topic}: not allowed by this enclave's DDS Security permissions ({e})"
+        ))
+        .into()
+    } else {
+        anyhow!("{what} {topic}: {e}")
+    }
+}
+
 /// A node of the suite.
 ///
 /// Fields drop in order: the node (which tells the spinner to stop), then [`SpinnerDone`]
@@ -203,14 +216,14 @@ impl RosNode {
         let (pkg, ty) = T::package_and_name();
         self.node
             .create_topic(&name, MessageTypeName::new(pkg, ty), qos)
-            .map_err(|e| anyhow!("creating topic {topic}: {e:?}"))
+            .map_err(|e| endpoint_error("creating topic", topic, format!("{e:?}")))
     }
 
     pub fn publisher<T: RosMsg>(&mut self, topic: &str, qos: &QosProfile) -> Result<Publisher<T>> {
         let t = self.topic::<T>(topic, qos)?;
         self.node
             .create_publisher(&t, None)
-            .map_err(|e| anyhow!("publisher on {topic}: {e:?}"))
+            .map_err(|e| endpoint_error("publisher on", topic, format!("{e:?}")))
     }
 
     pub fn subscription<T: RosMsg + 'static>(
@@ -222,7 +235,7 @@ impl RosNode {
         let inner = self
             .node
             .create_subscription(&t, Some(crate::qos::reader(qos)))
-            .map_err(|e| anyhow!("subscription on {topic}: {e:?}"))?;
+            .map_err(|e| endpoint_error("subscription on", topic, format!("{e:?}")))?;
         Ok(Sub {
             inner,
             topic: topic.to_string(),
