@@ -12,7 +12,7 @@ pub fn read(path: &Path) -> Result<String> {
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename), so a
 /// failed run never leaves a partial file behind.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    rlshap_nn::model::write_atomic(path, bytes).map_err(anyhow::Error::msg)
+    rlshap_nn::model::write_atomic(path, bytes).map_err(anyhow::Error::new)
 }
 
 /// The first value of a CSV (header line, then data rows) that is not a finite number:

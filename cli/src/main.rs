@@ -6,11 +6,10 @@ mod commands;
 mod error;
 mod io;
 
-use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let args = cli::Args::parse();
+    let args: cli::Args = rlshap_node::args::parse_or_exit();
     init_tracing(args.verbose);
     // Last line of defence: a panic left in a third-party parser becomes a one-line error
     // (exit 2: it was the input) instead of a backtrace and exit 101. The readers themselves
@@ -20,7 +19,7 @@ fn main() -> ExitCode {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| commands::run(args.command))) {
         Ok(Ok(())) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", rlshap_node::logging::error_line(&e));
             ExitCode::from(error::exit_code(&e))
         }
         Err(_) => {

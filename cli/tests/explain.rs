@@ -413,12 +413,12 @@ fn bad_input_is_a_clear_error() {
     fails(
         d,
         &["--model", m, "--states", &good, "--kmeans", "0"],
-        "--kmeans 0",
+        "invalid value '0' for '--kmeans",
     );
     fails(
         d,
         &["--model", m, "--states", &good, "--method", "lime"],
-        "unknown method 'lime'",
+        "invalid value 'lime' for '--method",
     );
     fails(
         d,
@@ -432,7 +432,7 @@ fn bad_input_is_a_clear_error() {
             "--samples",
             "0",
         ],
-        "--samples 0",
+        "invalid value '0' for '--samples",
     );
     fails(
         d,

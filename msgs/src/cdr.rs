@@ -13,7 +13,7 @@ pub const CDR_LE: [u8; 4] = [0, 1, 0, 0];
 /// Serializes a message with the CDR little-endian encapsulation header.
 pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, MsgError> {
     let body =
-        cdr_encoding::to_vec::<T, LittleEndian>(msg).map_err(|e| MsgError::Cdr(e.to_string()))?;
+        cdr_encoding::to_vec::<T, LittleEndian>(msg).map_err(|e| MsgError::Serde(e.into()))?;
     let mut out = Vec::with_capacity(body.len() + 4);
     out.extend_from_slice(&CDR_LE);
     out.extend_from_slice(&body);
@@ -41,7 +41,7 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, MsgError> {
         )));
     }
     let (msg, _) = cdr_encoding::from_bytes::<T, LittleEndian>(&bytes[4..])
-        .map_err(|e| MsgError::Cdr(e.to_string()))?;
+        .map_err(|e| MsgError::Serde(e.into()))?;
     Ok(msg)
 }
 

@@ -40,7 +40,7 @@ pub trait RosMsg: serde::Serialize + serde::de::DeserializeOwned + Clone + std::
 }
 
 /// Errors of this crate.
-#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[derive(Debug, thiserror::Error, Clone)]
 pub enum MsgError {
     #[error("{type_name}: line {line}: {message}")]
     Parse {
@@ -50,6 +50,10 @@ pub enum MsgError {
     },
     #[error("unknown message type '{0}'")]
     UnknownType(String),
+    /// A payload the schema-driven decoder rejects (header, lengths, UTF-8, nesting).
     #[error("CDR: {0}")]
     Cdr(String),
+    /// The serde CDR encoder or decoder failed (shared, so that the error stays `Clone`).
+    #[error("CDR: {0}")]
+    Serde(#[source] std::sync::Arc<cdr_encoding::Error>),
 }

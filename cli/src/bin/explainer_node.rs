@@ -1,10 +1,9 @@
 //! `explainer_node`: parses its flags and runs `rlshap_explainer_node::run` (thin main).
 
-use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let args = rlshap_explainer_node::Args::parse();
+    let args: rlshap_explainer_node::Args = rlshap_node::args::parse_or_exit();
     rlshap_node::logging::init("explainer_node");
     let result = rlshap_node::shutdown::Shutdown::install()
         .map_err(anyhow::Error::from)
@@ -12,7 +11,10 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("explainer_node: error: {e:#}");
+            eprintln!(
+                "explainer_node: error: {}",
+                rlshap_node::logging::error_line(&e)
+            );
             ExitCode::FAILURE
         }
     }

@@ -1,10 +1,9 @@
 //! `monitor_node`: parses its flags and runs `rlshap_monitor_node::run` (thin main).
 
-use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let args = rlshap_monitor_node::Args::parse();
+    let args: rlshap_monitor_node::Args = rlshap_node::args::parse_or_exit();
     rlshap_node::logging::init("monitor_node");
     let result = rlshap_node::shutdown::Shutdown::install()
         .map_err(anyhow::Error::from)
@@ -12,7 +11,10 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("monitor_node: error: {e:#}");
+            eprintln!(
+                "monitor_node: error: {}",
+                rlshap_node::logging::error_line(&e)
+            );
             // A bad rules file is bad input.
             if e.downcast_ref::<rlshap_monitor::RuleError>().is_some() {
                 ExitCode::from(2)

@@ -7,7 +7,7 @@ use clap::Args;
 use rlshap_ddpg::eval::features_by_name;
 use rlshap_ddpg::{evaluate_random, evaluate_track, EvalReport};
 use rlshap_nn::ActorModel;
-use rlshap_sim::{Observation, Track};
+use rlshap_sim::{Observation, Preset};
 use std::path::PathBuf;
 
 #[derive(Debug, Args)]
@@ -24,8 +24,8 @@ pub struct EvalArgs {
     pub seed: u64,
     /// Instead: one episode on a fixed route (`paper`: 50/120/40/50 km/h, `original`:
     /// 50/80/40/50 km/h).
-    #[arg(long, value_name = "NAME", conflicts_with_all = ["episodes", "seed"])]
-    pub preset: Option<String>,
+    #[arg(long, value_enum, conflicts_with_all = ["episodes", "seed"])]
+    pub preset: Option<Preset>,
     /// Print one JSON object as the last line (machine-readable) instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -53,7 +53,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     };
     let (report, protocol) = match &a.preset {
         Some(name) => {
-            let track = Track::preset(name).map_err(input)?;
+            let track = name.track().map_err(input)?;
             (
                 evaluate_track(track, &mut policy),
                 format!("preset route '{name}', one episode, deterministic actor"),

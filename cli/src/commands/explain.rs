@@ -25,18 +25,18 @@ pub struct ExplainArgs {
     /// f32 range (the actor's precision); a non-finite result is an error naming the row.
     #[arg(long, value_name = "FILE.csv")]
     pub states: PathBuf,
-    /// exact | kernel | deep | baseline (baseline: against the background's weighted mean).
-    #[arg(long, value_name = "METHOD", default_value = "exact")]
-    pub method: String,
+    /// The method (baseline: against the background's weighted mean).
+    #[arg(long, value_enum, default_value_t = Method::Exact)]
+    pub method: Method,
     /// Background states, same formats (a features CSV may have a `weight` column).
     /// Default: the model file's stored background, else the explained states themselves.
     #[arg(long, value_name = "FILE.csv")]
     pub background: Option<PathBuf>,
     /// Summarize the background to K weighted k-means centroids.
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", value_parser = at_least_one())]
     pub kmeans: Option<usize>,
     /// Kernel SHAP: coalitions evaluated per state [default: 2M + 2048, i.e. all for M ≤ 11].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = at_least_one())]
     pub samples: Option<usize>,
     /// Seed of the k-means summary and of Kernel SHAP's sampling.
     #[arg(long, value_name = "N", default_value_t = 0)]
@@ -45,11 +45,16 @@ pub struct ExplainArgs {
     #[arg(long, value_enum, default_value_t = Precision::F32)]
     pub precision: Precision,
     /// Worker threads [default: one per core].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = at_least_one())]
     pub threads: Option<usize>,
     /// Output CSV, written atomically. Default: standard output.
     #[arg(long, short, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
+}
+
+/// A count flag that must be at least 1.
+fn at_least_one() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..)
 }
 
 /// The names a model input may have in a CSV: its own, and the simulator's names for it.
@@ -82,17 +87,8 @@ fn normalized(model: &ActorModel, raw: &[f64]) -> Vec<f64> {
 }
 
 pub fn run(a: ExplainArgs) -> Result<()> {
-    // Check every input before computing anything.
-    let method: Method = a.method.parse().map_err(input)?;
-    if a.kmeans == Some(0) {
-        return Err(input("--kmeans 0: K must be at least 1"));
-    }
-    if a.samples == Some(0) {
-        return Err(input("--samples 0: at least one coalition is needed"));
-    }
-    if a.threads == Some(0) {
-        return Err(input("--threads 0: at least one thread is needed"));
-    }
+    // Check every input before computing anything (the flags' ranges are clap's).
+    let method = a.method;
     let model = ActorModel::load(&a.model).map_err(input)?;
     let m = model.n_inputs();
     if model.feature_names.len() != m {

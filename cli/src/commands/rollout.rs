@@ -5,7 +5,7 @@ use crate::error::input;
 use crate::io::{read, write_atomic};
 use anyhow::{Context, Result};
 use clap::Args;
-use rlshap_sim::{parse_actions, rollout, Env, EnvConfig, Track};
+use rlshap_sim::{parse_actions, rollout, Env, EnvConfig, Preset, Track};
 use std::path::PathBuf;
 
 /// Where the track of an episode comes from.
@@ -20,8 +20,8 @@ pub struct TrackArgs {
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
     /// Fixed layout: `original` (50/80/40/50 km/h) or `paper` (50/120/40/50 km/h) [default: paper].
-    #[arg(long, value_name = "NAME")]
-    pub preset: Option<String>,
+    #[arg(long, value_enum)]
+    pub preset: Option<Preset>,
 }
 
 #[derive(Debug, Args)]
@@ -66,8 +66,7 @@ impl TrackArgs {
             // The next reset (the rollout's) draws the track of episode K.
             return Ok(env);
         }
-        let name = self.preset.as_deref().unwrap_or("paper");
-        let track = Track::preset(name).map_err(input)?;
+        let track = self.preset.unwrap_or_default().track().map_err(input)?;
         Ok(Env::fixed(track, cfg))
     }
 }

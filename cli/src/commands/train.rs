@@ -121,7 +121,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let csv_path = run_dir.join("curve.csv");
     let png_path = run_dir.join("curve.png");
     let out = a.out.clone();
-    let mut on_event = |t: &mut Trainer, ev: Event<'_>| -> Result<(), String> {
+    let mut on_event = |t: &mut Trainer, ev: Event<'_>| -> Result<(), rlshap_ddpg::HookError> {
         t.elapsed_s = elapsed0 + start.elapsed().as_secs_f64();
         match ev {
             Event::Progress { step } => pb.set_position(step),

@@ -167,12 +167,27 @@ pub struct BagMetadata {
 /// The largest `metadata.yaml` read (rosbag2's are a few KiB).
 pub const MAX_METADATA_BYTES: u64 = 16 << 20;
 
+/// A `metadata.yaml` (or a channel's QoS YAML) that cannot be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum MetadataError {
+    #[error("{}", one_line(&.0.to_string()))]
+    Parse(#[source] Box<serde_saphyr::Error>),
+    #[error("{}", one_line(&.0.to_string()))]
+    Serialize(#[source] Box<serde_saphyr::SerializeError>),
+    #[error("the bag lists no files (relative_file_paths is empty)")]
+    NoFiles,
+    #[error(
+        "file path {0:?} leaves the bag directory (only relative paths inside it are allowed)"
+    )]
+    OutsideBag(String),
+}
+
 /// Parses the QoS YAML of a channel (`offered_qos_profiles`) into profiles.
-pub fn parse_qos(yaml: &str) -> Result<Vec<QosProfile>, String> {
+pub fn parse_qos(yaml: &str) -> Result<Vec<QosProfile>, MetadataError> {
     if yaml.trim().is_empty() {
         return Ok(Vec::new());
     }
-    serde_saphyr::from_str::<Vec<QosProfile>>(yaml).map_err(|e| one_line(&e.to_string()))
+    serde_saphyr::from_str::<Vec<QosProfile>>(yaml).map_err(|e| MetadataError::Parse(Box::new(e)))
 }
 
 /// QoS profiles as the YAML text a channel stores.
@@ -265,7 +280,7 @@ impl BagMetadata {
 
     /// From the rosbag2 schema; checks the file list (at least one file, every path inside
     /// the bag directory).
-    pub fn from_rosbag2(m: Rosbag2Metadata) -> Result<BagMetadata, String> {
+    pub fn from_rosbag2(m: Rosbag2Metadata) -> Result<BagMetadata, MetadataError> {
         // rosbag2 reads `relative_file_paths`; `files` (version ≥ 5) adds per-file details.
         let mut files: Vec<FileInfo> = Vec::new();
         for p in &m.relative_file_paths {
@@ -278,13 +293,10 @@ impl BagMetadata {
             });
         }
         if files.is_empty() {
-            return Err("the bag lists no files (relative_file_paths is empty)".into());
+            return Err(MetadataError::NoFiles);
         }
         if let Some(bad) = files.iter().find(|f| !confined(&f.path)) {
-            return Err(format!(
-                "file path {:?} leaves the bag directory (only relative paths inside it are allowed)",
-                bad.path
-            ));
+            return Err(MetadataError::OutsideBag(bad.path.clone()));
         }
         let topics = m
             .topics_with_message_count
@@ -315,21 +327,23 @@ impl BagMetadata {
 
     /// The YAML body under `rosbag2_bagfile_information:` (also stored in the MCAP's
     /// `rosbag2` metadata record as `serialized_metadata`).
-    pub fn to_yaml_body(&self) -> Result<String, String> {
-        serde_saphyr::to_string(&self.to_rosbag2()).map_err(|e| one_line(&e.to_string()))
+    pub fn to_yaml_body(&self) -> Result<String, MetadataError> {
+        serde_saphyr::to_string(&self.to_rosbag2())
+            .map_err(|e| MetadataError::Serialize(Box::new(e)))
     }
 
     /// The whole `metadata.yaml`.
-    pub fn to_yaml(&self) -> Result<String, String> {
+    pub fn to_yaml(&self) -> Result<String, MetadataError> {
         serde_saphyr::to_string(&MetadataFile {
             rosbag2_bagfile_information: self.to_rosbag2(),
         })
-        .map_err(|e| one_line(&e.to_string()))
+        .map_err(|e| MetadataError::Serialize(Box::new(e)))
     }
 
     /// Parses a `metadata.yaml`; the error is one line.
-    pub fn from_yaml(text: &str) -> std::result::Result<BagMetadata, String> {
-        let f: MetadataFile = serde_saphyr::from_str(text).map_err(|e| one_line(&e.to_string()))?;
+    pub fn from_yaml(text: &str) -> std::result::Result<BagMetadata, MetadataError> {
+        let f: MetadataFile =
+            serde_saphyr::from_str(text).map_err(|e| MetadataError::Parse(Box::new(e)))?;
         BagMetadata::from_rosbag2(f.rosbag2_bagfile_information)
     }
 }

@@ -5,9 +5,10 @@
 use crate::mcap_read::{self, ChannelRec, End, MessageView, StreamError, StreamInfo};
 use crate::metadata::{BagMetadata, MAX_METADATA_BYTES};
 use crate::write::{BagOptions, BagWriter, TopicSpec};
-use crate::{io_err, BagError, Result};
+use crate::{io_err, BagError, NotABag, Result};
 use rlshap_msgs::cdr::check_dynamic;
 use rlshap_msgs::registry::Registry;
+use rlshap_msgs::MsgError;
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -54,9 +55,9 @@ pub struct Bag {
 fn format_err(path: &Path, e: StreamError) -> BagError {
     match e {
         StreamError::Io(e) => io_err(path, e),
-        StreamError::Format(e) => BagError::Mcap {
-            path: path.display().to_string(),
-            message: e.to_string(),
+        StreamError::Format(source) => BagError::Read {
+            path: path.to_path_buf(),
+            source,
         },
     }
 }
@@ -65,13 +66,13 @@ impl Bag {
     pub fn open(path: &Path) -> Result<Bag> {
         if path.is_dir() {
             let meta_path = path.join("metadata.yaml");
-            let text = read_metadata(&meta_path).map_err(|message| BagError::NotABag {
-                path: path.display().to_string(),
-                message,
+            let text = read_metadata(&meta_path).map_err(|problem| BagError::NotABag {
+                path: path.to_path_buf(),
+                problem,
             })?;
-            let meta = BagMetadata::from_yaml(&text).map_err(|m| BagError::NotABag {
-                path: meta_path.display().to_string(),
-                message: m,
+            let meta = BagMetadata::from_yaml(&text).map_err(|e| BagError::NotABag {
+                path: meta_path.clone(),
+                problem: e.into(),
             })?;
             let mut files = Vec::new();
             for f in &meta.files {
@@ -80,12 +81,11 @@ impl Bag {
                 if let (Ok(real), Ok(dir)) = (p.canonicalize(), path.canonicalize()) {
                     if !real.starts_with(&dir) {
                         return Err(BagError::NotABag {
-                            path: meta_path.display().to_string(),
-                            message: format!(
-                                "file {:?} resolves to {}, outside the bag directory",
-                                f.path,
-                                real.display()
-                            ),
+                            path: meta_path,
+                            problem: NotABag::Outside {
+                                file: f.path.clone(),
+                                real,
+                            },
                         });
                     }
                 }
@@ -98,7 +98,10 @@ impl Bag {
             });
         }
         if !path.exists() {
-            return Err(io_err(path, "no such file or directory"));
+            return Err(io_err(
+                path,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or directory"),
+            ));
         }
         Ok(Bag {
             path: path.to_path_buf(),
@@ -144,11 +147,7 @@ impl Bag {
         for f in &self.files {
             let summary = mcap_read::read_summary(f)
                 .map_err(|e| format_err(f, e))?
-                .ok_or_else(|| BagError::Mcap {
-                    path: f.display().to_string(),
-                    message: "no summary section (was the writer killed? try `rlshap bag recover`)"
-                        .into(),
-                })?;
+                .ok_or_else(|| BagError::NoSummary { path: f.clone() })?;
             for c in &summary.chunk_compressions {
                 if !compressions.contains(c) {
                     compressions.push(c.clone());
@@ -180,19 +179,14 @@ pub struct BagSummary {
     pub chunk_compressions: Vec<String>,
 }
 
-fn read_metadata(path: &Path) -> std::result::Result<String, String> {
-    let recover_hint =
-        "for a bag whose recorder was killed, run `rlshap bag recover` on its .mcap file";
-    let f = std::fs::File::open(path)
-        .map_err(|e| format!("no readable metadata.yaml ({e}); {recover_hint}"))?;
+fn read_metadata(path: &Path) -> std::result::Result<String, NotABag> {
+    let f = std::fs::File::open(path).map_err(NotABag::NoMetadata)?;
     let mut text = String::new();
     f.take(MAX_METADATA_BYTES + 1)
         .read_to_string(&mut text)
-        .map_err(|e| format!("metadata.yaml unreadable ({e})"))?;
+        .map_err(NotABag::Unreadable)?;
     if text.len() as u64 > MAX_METADATA_BYTES {
-        return Err(format!(
-            "metadata.yaml is larger than {MAX_METADATA_BYTES} bytes"
-        ));
+        return Err(NotABag::TooLarge);
     }
     Ok(text)
 }
@@ -243,7 +237,7 @@ pub struct CheckReport {
 pub fn check(bag: &Bag) -> Result<CheckReport> {
     let mut r = CheckReport::default();
     // Parsed schemas by (type name, schema text).
-    let mut registries: BTreeMap<(String, Vec<u8>), std::result::Result<Registry, String>> =
+    let mut registries: BTreeMap<(String, Vec<u8>), std::result::Result<Registry, MsgError>> =
         BTreeMap::new();
     bag.for_each_message(|m| {
         r.messages += 1;
@@ -252,11 +246,10 @@ pub fn check(bag: &Bag) -> Result<CheckReport> {
         let reg = registries.entry(key).or_insert_with(|| {
             let schema = String::from_utf8_lossy(m.schema);
             Registry::from_schema(m.type_name, &schema)
-                .map_err(|e| format!("schema of {} does not parse: {e}", m.type_name))
         });
         let res = match reg {
             Ok(reg) => check_dynamic(reg, m.type_name, m.data).map_err(|e| e.to_string()),
-            Err(e) => Err(e.clone()),
+            Err(e) => Err(format!("schema of {} does not parse: {e}", m.type_name)),
         };
         match res {
             Ok(()) => r.decoded += 1,
@@ -290,8 +283,8 @@ pub fn recover(input: &Path, out_dir: &Path) -> Result<RecoverReport> {
         let mut f = std::fs::File::open(input).map_err(|e| io_err(input, e))?;
         if f.read_exact(&mut magic).is_err() || &magic != mcap_read::MAGIC {
             return Err(BagError::NotABag {
-                path: input.display().to_string(),
-                message: "not an MCAP file (bad magic)".into(),
+                path: input.to_path_buf(),
+                problem: NotABag::BadMagic,
             });
         }
     }

@@ -302,9 +302,7 @@ impl BagWriter {
                 name: "rosbag2".into(),
                 metadata: BTreeMap::from([(
                     "serialized_metadata".to_string(),
-                    meta_preview
-                        .to_yaml_body()
-                        .map_err(|e| BagError::Invalid(format!("metadata: {e}")))?,
+                    meta_preview.to_yaml_body().map_err(BagError::Metadata)?,
                 )]),
             };
             cur.writer
@@ -315,9 +313,7 @@ impl BagWriter {
         let meta = self.metadata_with_current();
         let path = self.opts.dir.join("metadata.yaml");
         let tmp = self.opts.dir.join(".metadata.yaml.tmp");
-        let yaml = meta
-            .to_yaml()
-            .map_err(|e| BagError::Invalid(format!("metadata: {e}")))?;
+        let yaml = meta.to_yaml().map_err(BagError::Metadata)?;
         std::fs::write(&tmp, yaml).map_err(|e| io_err(&tmp, e))?;
         std::fs::rename(&tmp, &path).map_err(|e| io_err(&path, e))?;
         Ok(meta)
@@ -377,16 +373,10 @@ fn add_channel(w: &mut mcap::Writer<SinkBox>, spec: &TopicSpec) -> mcap::McapRes
     w.add_channel(schema, &spec.name, "cdr", &meta)
 }
 
-pub(crate) fn mcap_err(path: &Path, e: mcap::McapError) -> BagError {
-    // The crate's I/O variant does not show its cause ("No space left on device" is the one a
-    // user needs to see), so name it.
-    let message = match &e {
-        mcap::McapError::Io(io) => format!("{e}: {io}"),
-        other => other.to_string(),
-    };
-    BagError::Mcap {
-        path: path.display().to_string(),
-        message,
+pub(crate) fn mcap_err(path: &Path, source: mcap::McapError) -> BagError {
+    BagError::Write {
+        path: path.to_path_buf(),
+        source,
     }
 }
 

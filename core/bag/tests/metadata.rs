@@ -78,8 +78,10 @@ fn paths_must_stay_in_the_bag_and_a_bag_needs_files() {
     let mut m = sample();
     m.files.clear();
     let e = BagMetadata::from_yaml(&m.to_yaml().unwrap()).unwrap_err();
-    assert!(e.contains("no files"), "{e}");
-    let e = BagMetadata::from_yaml("rosbag2_bagfile_information: [").unwrap_err();
+    assert!(matches!(e, rlshap_bag::MetadataError::NoFiles), "{e}");
+    let e = BagMetadata::from_yaml("rosbag2_bagfile_information: [")
+        .unwrap_err()
+        .to_string();
     assert_eq!(e.lines().count(), 1, "{e}");
 }
 

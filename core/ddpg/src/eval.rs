@@ -2,7 +2,7 @@
 //! random-track episodes, deterministic actor) or one episode on a fixed track, with driving
 //! metrics per episode and their means.
 
-use rlshap_sim::{Env, EnvConfig, Feature, Observation, Track};
+use rlshap_sim::{Env, EnvConfig, Observation, Track};
 use serde::Serialize;
 
 /// Metrics of one episode.
@@ -115,9 +115,4 @@ pub fn evaluate_track(track: Track, policy: &mut dyn FnMut(&Observation) -> f64)
 }
 
 /// Maps feature names (as stored in a model file) to observation features.
-pub fn features_by_name(names: &[String]) -> Result<Vec<Feature>, String> {
-    names
-        .iter()
-        .map(|n| Feature::from_name(n).ok_or_else(|| format!("unknown feature name '{n}'")))
-        .collect()
-}
+pub use rlshap_sim::features_by_name;

@@ -27,4 +27,7 @@ pub mod trainer;
 pub use agent::{Agent, UpdateStats};
 pub use config::{Config, ConfigError, ExportChoice, NoiseKind};
 pub use eval::{evaluate_random, evaluate_track, run_episode, EpisodeMetrics, EvalReport};
-pub use trainer::{actor_policy, curve_csv, CurvePoint, Event, TrainError, Trainer, OBS_DIM};
+pub use trainer::{
+    actor_policy, curve_csv, CheckpointProblem, CurvePoint, Event, HookError, TrainError, Trainer,
+    OBS_DIM,
+};

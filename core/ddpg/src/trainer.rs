@@ -35,9 +35,38 @@ pub enum TrainError {
     #[error("non-finite {what} at step {step}; training stopped (the last checkpoint is kept)")]
     NonFinite { step: u64, what: &'static str },
     #[error("{}: {problem}", path.display())]
-    Checkpoint { path: PathBuf, problem: String },
+    Checkpoint {
+        path: PathBuf,
+        #[source]
+        problem: CheckpointProblem,
+    },
+    /// The caller's event hook stopped the run.
     #[error("{0}")]
-    Hook(String),
+    Hook(#[source] HookError),
+}
+
+/// The error an event hook of [`Trainer::train`] returns.
+pub type HookError = Box<dyn std::error::Error + Send + Sync>;
+
+/// What is wrong with a checkpoint file (or with writing it); [`TrainError::Checkpoint`] adds
+/// the file.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointProblem {
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    #[error(transparent)]
+    Tensor(#[from] rlshap_nn::TensorError),
+    #[error(transparent)]
+    Write(#[from] rlshap_nn::WriteError),
+    #[error("stored config: {0}")]
+    Config(#[source] crate::ConfigError),
+    #[error("seed: {0}")]
+    Seed(#[source] std::num::ParseIntError),
+    #[error("curve: {0}")]
+    Curve(#[source] serde_json::Error),
+    /// A value that does not fit the run (format tag, counters, finiteness, replay).
+    #[error("{0}")]
+    Invalid(String),
 }
 
 /// One point of the learning curve (an evaluation).
@@ -311,7 +340,7 @@ impl Trainer {
         &mut self,
         until: u64,
         checkpoint: Option<&Path>,
-        on_event: &mut dyn FnMut(&mut Trainer, Event<'_>) -> Result<(), String>,
+        on_event: &mut dyn FnMut(&mut Trainer, Event<'_>) -> Result<(), HookError>,
     ) -> Result<(), TrainError> {
         let (ev, ck) = (self.cfg.train.eval_every, self.cfg.train.checkpoint_every);
         while self.step < until {

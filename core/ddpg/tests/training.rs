@@ -33,7 +33,7 @@ fn weights(t: &Trainer) -> Vec<u32> {
     v
 }
 
-fn no_events(_: &mut Trainer, _: Event<'_>) -> Result<(), String> {
+fn no_events(_: &mut Trainer, _: Event<'_>) -> Result<(), rlshap_ddpg::HookError> {
     Ok(())
 }
 

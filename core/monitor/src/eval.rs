@@ -25,7 +25,7 @@
 //! evaluation and event is the robustness.
 
 use crate::expr::{self, Ast, BinOp, Param, Span};
-use crate::record::{Background, Record};
+use crate::record::{Background, Record, RecordError};
 use crate::rules::{Clear, Ctx, Foreach, Located, RuleDef, RuleError, RuleSet, Severity};
 use serde::Serialize;
 use std::collections::{BTreeMap, VecDeque};
@@ -802,11 +802,6 @@ pub struct Monitor {
     records: u64,
 }
 
-/// A record the monitor cannot evaluate.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct RecordError(pub String);
-
 impl Monitor {
     /// Binds `rules` to explanations whose features are `features` (in their order).
     /// Rules that need a background set are disabled without one.
@@ -983,14 +978,17 @@ impl Monitor {
     /// changes nothing.
     pub fn step(&mut self, r: &Record) -> Result<&[Event], RecordError> {
         self.events.clear();
-        r.check(self.features.len()).map_err(RecordError)?;
+        r.check(self.features.len())?;
         match self.prev {
             Some((ep, st, t)) if ep == r.episode => {
                 if r.step <= st || r.time < t {
-                    return Err(RecordError(format!(
-                        "episode {ep}: step {} (t = {} s) after step {st} (t = {t} s): records must come in step order",
-                        r.step, r.time
-                    )));
+                    return Err(RecordError::OutOfOrder {
+                        episode: ep,
+                        step: r.step,
+                        time: r.time,
+                        prev_step: st,
+                        prev_time: t,
+                    });
                 }
             }
             Some(_) => {

@@ -39,9 +39,9 @@ pub mod record;
 pub mod rules;
 pub mod yaml;
 
-pub use eval::{Event, EventKind, Monitor, RecordError, RuleStats, RuleStatus};
-pub use record::{Background, Profile, Record};
-pub use rules::{RuleError, RuleSet, Severity, DEFAULT_RULES_FILE};
+pub use eval::{Event, EventKind, Monitor, RuleStats, RuleStatus};
+pub use record::{Background, BackgroundError, Profile, Record, RecordError};
+pub use rules::{ReferenceError, RuleError, RuleSet, Severity, DEFAULT_RULES_FILE};
 
 #[cfg(test)]
 mod tests;

@@ -53,21 +53,27 @@ pub struct Record {
 
 impl Record {
     /// `Err` names the first problem: lengths that differ from `n` features, a non-finite value.
-    pub fn check(&self, n: usize) -> Result<(), String> {
+    pub fn check(&self, n: usize) -> Result<(), RecordError> {
         for (what, v) in [
             ("features", &self.features),
             ("normalized features", &self.normalized),
             ("SHAP values", &self.shap),
         ] {
             if v.len() != n {
-                return Err(format!(
-                    "step {}: {} {what} for {n} features",
-                    self.step,
-                    v.len()
-                ));
+                return Err(RecordError::Length {
+                    step: self.step,
+                    what,
+                    got: v.len(),
+                    n,
+                });
             }
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(format!("step {}: {what}[{i}] is {}", self.step, v[i]));
+                return Err(RecordError::NonFiniteAt {
+                    step: self.step,
+                    what,
+                    index: i,
+                    value: v[i],
+                });
             }
         }
         for (what, v) in [
@@ -82,11 +88,57 @@ impl Record {
             ("power", self.power),
         ] {
             if !v.is_finite() {
-                return Err(format!("step {}: {what} is {v}", self.step));
+                return Err(RecordError::NonFinite {
+                    step: self.step,
+                    what,
+                    value: v,
+                });
             }
         }
         Ok(())
     }
+}
+
+/// A record the monitor cannot evaluate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RecordError {
+    #[error("step {step}: {got} {what} for {n} features")]
+    Length {
+        step: u32,
+        what: &'static str,
+        got: usize,
+        n: usize,
+    },
+    #[error("step {step}: {what}[{index}] is {value}")]
+    NonFiniteAt {
+        step: u32,
+        what: &'static str,
+        index: usize,
+        value: f64,
+    },
+    #[error("step {step}: {what} is {value}")]
+    NonFinite {
+        step: u32,
+        what: &'static str,
+        value: f64,
+    },
+    #[error("episode {episode}: step {step} (t = {time} s) after step {prev_step} (t = {prev_time} s): records must come in step order")]
+    OutOfOrder {
+        episode: u32,
+        step: u32,
+        time: f64,
+        prev_step: u32,
+        prev_time: f64,
+    },
+}
+
+/// A background set that is not a non-empty, finite `[K, n]` matrix.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BackgroundError {
+    #[error("background: {values} values do not make rows of {n}")]
+    Shape { values: usize, n: usize },
+    #[error("background: non-finite value")]
+    NonFinite,
 }
 
 /// The explainer's background set in the actor's normalized input space.
@@ -100,15 +152,15 @@ pub struct Background {
 
 impl Background {
     /// `rows`: row-major, `n` values per state; at least one state, all finite.
-    pub fn new(n: usize, rows: Vec<f64>) -> Result<Background, String> {
+    pub fn new(n: usize, rows: Vec<f64>) -> Result<Background, BackgroundError> {
         if n == 0 || rows.is_empty() || rows.len() % n != 0 {
-            return Err(format!(
-                "background: {} values do not make rows of {n}",
-                rows.len()
-            ));
+            return Err(BackgroundError::Shape {
+                values: rows.len(),
+                n,
+            });
         }
         if rows.iter().any(|x| !x.is_finite()) {
-            return Err("background: non-finite value".into());
+            return Err(BackgroundError::NonFinite);
         }
         let mut min = vec![f64::INFINITY; n];
         let mut max = vec![f64::NEG_INFINITY; n];
@@ -216,7 +268,11 @@ mod tests {
             shap: vec![0.0, f64::NAN],
             ..Default::default()
         };
-        assert!(r.check(2).unwrap_err().contains("SHAP values[1]"));
+        assert!(r
+            .check(2)
+            .unwrap_err()
+            .to_string()
+            .contains("SHAP values[1]"));
         r.shap[1] = 0.0;
         assert!(r.check(2).is_ok());
         assert!(r.check(3).is_err());

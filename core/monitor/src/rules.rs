@@ -209,6 +209,15 @@ fn valid_id(id: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
 }
 
+/// The `reference:` profile of a rules file cannot be read.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", path.display())]
+pub struct ReferenceError {
+    pub path: PathBuf,
+    #[source]
+    pub source: std::io::Error,
+}
+
 impl RuleSet {
     /// Reads and checks a rules file; `known_features` are the feature names rules may use.
     pub fn load(path: &Path, known_features: &[String]) -> Result<RuleSet, RuleError> {
@@ -231,12 +240,12 @@ impl RuleSet {
         dir: Option<&Path>,
         known_features: &[String],
     ) -> Result<RuleSet, RuleError> {
-        let read = |rel: &str| -> Result<String, String> {
+        let read = |rel: &str| -> Result<String, ReferenceError> {
             let path: PathBuf = match dir {
                 Some(d) => d.join(rel),
                 None => PathBuf::from(rel),
             };
-            std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))
+            std::fs::read_to_string(&path).map_err(|source| ReferenceError { path, source })
         };
         RuleSet::parse_with(text, file, &read, known_features)
     }
@@ -244,11 +253,14 @@ impl RuleSet {
     /// The rules shipped in `configs/monitor_rules.yaml` (embedded, with their reference
     /// profile `configs/monitor_profile.json`).
     pub fn builtin(known_features: &[String]) -> Result<RuleSet, RuleError> {
-        let read = |rel: &str| -> Result<String, String> {
+        let read = |rel: &str| -> Result<String, ReferenceError> {
             if rel == "monitor_profile.json" {
                 Ok(DEFAULT_PROFILE.to_string())
             } else {
-                Err(format!("{rel}: not embedded"))
+                Err(ReferenceError {
+                    path: PathBuf::from(rel),
+                    source: std::io::Error::new(std::io::ErrorKind::NotFound, "not embedded"),
+                })
             }
         };
         RuleSet::parse_with(DEFAULT_RULES, DEFAULT_RULES_FILE, &read, known_features)
@@ -258,7 +270,7 @@ impl RuleSet {
     pub fn parse_with(
         text: &str,
         file: &str,
-        read: &dyn Fn(&str) -> Result<String, String>,
+        read: &dyn Fn(&str) -> Result<String, ReferenceError>,
         known_features: &[String],
     ) -> Result<RuleSet, RuleError> {
         let cx = Ctx { file, text };
@@ -284,6 +296,7 @@ impl RuleSet {
                         return Err(cx.at(v.pos(), None, "reference: expected a file path"));
                     };
                     let prof = read(rel)
+                        .map_err(|e| e.to_string())
                         .and_then(|t| {
                             serde_json::from_str::<Profile>(&t)
                                 .map_err(|e| format!("{rel}: not a monitor profile: {e}"))

@@ -197,7 +197,11 @@ fn a_new_episode_clears_and_restarts() {
     let mut back = rec(0, 1.0, 0.0);
     back.episode = 1;
     back.time = 5.0;
-    assert!(m.step(&back).unwrap_err().0.contains("step order"));
+    assert!(m
+        .step(&back)
+        .unwrap_err()
+        .to_string()
+        .contains("step order"));
     let mut bad = rec(1, f64::NAN, 0.0);
     bad.episode = 1;
     bad.time = 5.1;

@@ -12,6 +12,7 @@ pub mod tensor_file;
 mod train;
 
 pub use mlp::{Activation, Layer, Mlp};
-pub use model::{ActorModel, Background, ModelError};
+pub use model::{ActorModel, Background, ModelError, ModelProblem, WriteError};
 pub use scalar::Scalar;
+pub use tensor_file::TensorError;
 pub use train::{Adam, Grads, Workspace};

@@ -18,7 +18,7 @@
 //! `seed`, `steps`, `eval_mean_return`, `architecture`. The network is
 //! `tanh(out(relu(l2(relu(l1(x))))))` with `x = (raw − input_min) / (input_max − input_min)`.
 
-use crate::tensor_file::{TensorReader, TensorWriter};
+use crate::tensor_file::{TensorError, TensorReader, TensorWriter};
 use crate::{Activation, Layer, Mlp};
 use nalgebra::{DMatrix, DVector};
 use sha2::{Digest, Sha256};
@@ -43,16 +43,63 @@ const LAYER_NAMES: [&str; 3] = ["l1", "l2", "out"];
 #[error("{}: {problem}", path.display())]
 pub struct ModelError {
     pub path: PathBuf,
-    pub problem: String,
+    #[source]
+    pub problem: ModelProblem,
 }
 
 impl ModelError {
-    fn new(path: &Path, problem: impl Into<String>) -> Self {
+    fn new(path: &Path, problem: impl Into<ModelProblem>) -> Self {
         ModelError {
             path: path.to_path_buf(),
             problem: problem.into(),
         }
     }
+}
+
+/// What is wrong with a model's bytes (or with writing them); [`ModelError`] adds the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelProblem {
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    #[error(transparent)]
+    Tensor(#[from] TensorError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error("unexpected tensor '{0}'")]
+    UnexpectedTensor(String),
+    #[error("unsupported format '{0}' (this version reads {FORMAT})")]
+    UnsupportedFormat(String),
+    #[error("metadata key '{0}' is missing")]
+    MissingMetadata(String),
+    #[error("metadata key '{key}' is not a valid JSON array: {source}")]
+    Metadata {
+        key: String,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("encoding metadata: {0}")]
+    Encode(#[source] serde_json::Error),
+    /// The weights, shapes, names, bounds or background break an invariant of the format.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// An atomic write that failed: writing the temporary file, or renaming it over the target.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    #[error("writing {}: {source}", tmp.display())]
+    Write {
+        tmp: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("renaming {} to {}: {source}", tmp.display(), path.display())]
+    Rename {
+        tmp: PathBuf,
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 /// Reference states for explanations (SHAP background), raw physical units.
@@ -91,7 +138,7 @@ pub struct ActorModel {
 impl ActorModel {
     /// Reads and validates a model file.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let bytes = std::fs::read(path).map_err(|e| ModelError::new(path, format!("{e}")))?;
+        let bytes = std::fs::read(path).map_err(|e| ModelError::new(path, e))?;
         Self::from_bytes(&bytes).map_err(|p| ModelError::new(path, p))
     }
 
@@ -102,7 +149,7 @@ impl ActorModel {
     }
 
     /// Parses and validates a model from the bytes of a file.
-    pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, ModelProblem> {
         let r = TensorReader::parse(bytes)?;
         for name in r.names() {
             let known = LAYER_NAMES
@@ -111,15 +158,13 @@ impl ActorModel {
                 || name == "background.states"
                 || name == "background.weights";
             if !known {
-                return Err(format!("unexpected tensor '{name}'"));
+                return Err(ModelProblem::UnexpectedTensor(name));
             }
         }
         let mut meta = r.metadata.clone();
         if let Some(f) = meta.get("format") {
             if f.starts_with("rlshap-actor-") && f != FORMAT {
-                return Err(format!(
-                    "unsupported format '{f}' (this version reads {FORMAT})"
-                ));
+                return Err(ModelProblem::UnsupportedFormat(f.clone()));
             }
         }
         let feature_names: Vec<String> = json_meta(&meta, "feature_names")?;
@@ -136,36 +181,38 @@ impl ActorModel {
             let bname = format!("actor.{l}.bias");
             let (ws, w) = r.f32(&wname, None)?;
             if ws.len() != 2 {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "tensor '{wname}' has shape {ws:?}, expected 2 dimensions"
-                ));
+                )));
             }
             let (n_out, n_in) = (ws[0], ws[1]);
             if let Some(p) = n_prev {
                 if n_in != p {
-                    return Err(format!(
+                    return Err(ModelProblem::Invalid(format!(
                         "tensor '{wname}' has shape {ws:?}, expected [_, {p}] to follow the previous layer"
-                    ));
+                    )));
                 }
             }
             if i == 2 && n_out != 1 {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "tensor '{wname}' has shape {ws:?}, expected [1, {n_in}] (one action)"
-                ));
+                )));
             }
             if n_out == 0 || n_in == 0 {
-                return Err(format!("tensor '{wname}' has an empty shape {ws:?}"));
+                return Err(ModelProblem::Invalid(format!(
+                    "tensor '{wname}' has an empty shape {ws:?}"
+                )));
             }
             let (_, b) = r.f32(&bname, Some(&[n_out]))?;
             if let Some(j) = w.iter().position(|x| !x.is_finite()) {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "tensor '{wname}' has a non-finite value at element {j}"
-                ));
+                )));
             }
             if let Some(j) = b.iter().position(|x| !x.is_finite()) {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "tensor '{bname}' has a non-finite value at element {j}"
-                ));
+                )));
             }
             // PyTorch [out, in] row-major = column-major [in, out]; we need column-major
             // [out, in], i.e. the row-major buffer read as rows.
@@ -186,9 +233,9 @@ impl ActorModel {
         let background = if r.has("background.states") {
             let (s, states) = r.f64("background.states", None)?;
             if s.len() != 2 || s[1] != n_in || s[0] == 0 {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "tensor 'background.states' has shape {s:?}, expected [K, {n_in}] with K > 0"
-                ));
+                )));
             }
             let weights = if r.has("background.weights") {
                 Some(r.f64("background.weights", Some(&[s[0]]))?.1)
@@ -202,7 +249,9 @@ impl ActorModel {
             })
         } else {
             if r.has("background.weights") {
-                return Err("tensor 'background.weights' without 'background.states'".into());
+                return Err(ModelProblem::Invalid(
+                    "tensor 'background.weights' without 'background.states'".into(),
+                ));
             }
             None
         };
@@ -220,7 +269,7 @@ impl ActorModel {
     }
 
     /// The file's bytes (after validation).
-    pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
+    pub fn to_bytes(&self) -> Result<Vec<u8>, ModelProblem> {
         self.validate()?;
         let mut w = TensorWriter::new();
         for (l, name) in self.actor.layers.iter().zip(LAYER_NAMES) {
@@ -260,112 +309,121 @@ impl ActorModel {
         );
         w.metadata.insert(
             "feature_names".into(),
-            serde_json::to_string(&self.feature_names).map_err(|e| e.to_string())?,
+            serde_json::to_string(&self.feature_names).map_err(ModelProblem::Encode)?,
         );
         w.metadata.insert(
             "input_min".into(),
-            serde_json::to_string(&self.input_min).map_err(|e| e.to_string())?,
+            serde_json::to_string(&self.input_min).map_err(ModelProblem::Encode)?,
         );
         w.metadata.insert(
             "input_max".into(),
-            serde_json::to_string(&self.input_max).map_err(|e| e.to_string())?,
+            serde_json::to_string(&self.input_max).map_err(ModelProblem::Encode)?,
         );
-        w.serialize()
+        Ok(w.serialize()?)
     }
 
     /// Checks the invariants that [`ActorModel::load`] guarantees.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ModelProblem> {
         let layers = &self.actor.layers;
         if layers.len() != 3 {
-            return Err(format!("actor has {} layers, expected 3", layers.len()));
+            return Err(ModelProblem::Invalid(format!(
+                "actor has {} layers, expected 3",
+                layers.len()
+            )));
         }
         for (i, pair) in layers.windows(2).enumerate() {
             if pair[1].n_in() != pair[0].n_out() {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "layer {} has {} inputs but layer {} has {} outputs",
                     LAYER_NAMES[i + 1],
                     pair[1].n_in(),
                     LAYER_NAMES[i],
                     pair[0].n_out()
-                ));
+                )));
             }
         }
         for (l, name) in layers.iter().zip(LAYER_NAMES) {
             if l.bias.len() != l.n_out() {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "layer {name}: bias length {} != {} outputs",
                     l.bias.len(),
                     l.n_out()
-                ));
+                )));
             }
         }
         if self.actor.n_outputs() != 1 {
-            return Err(format!(
+            return Err(ModelProblem::Invalid(format!(
                 "actor has {} outputs, expected 1",
                 self.actor.n_outputs()
-            ));
+            )));
         }
         if !self.actor.is_finite() {
-            return Err("actor weights contain NaN or infinity".into());
+            return Err(ModelProblem::Invalid(
+                "actor weights contain NaN or infinity".into(),
+            ));
         }
         let n_in = self.actor.n_inputs();
         if self.feature_names.len() != n_in {
-            return Err(format!(
+            return Err(ModelProblem::Invalid(format!(
                 "feature_names has {} names but the actor has {n_in} inputs",
                 self.feature_names.len()
-            ));
+            )));
         }
         if self.input_min.len() != n_in || self.input_max.len() != n_in {
-            return Err(format!(
+            return Err(ModelProblem::Invalid(format!(
                 "input_min/input_max have {}/{} values but the actor has {n_in} inputs",
                 self.input_min.len(),
                 self.input_max.len()
-            ));
+            )));
         }
         for (i, name) in self.feature_names.iter().enumerate() {
             if name.trim().is_empty() {
-                return Err(format!("feature name {i} is empty"));
+                return Err(ModelProblem::Invalid(format!("feature name {i} is empty")));
             }
             if self.feature_names[..i].contains(name) {
-                return Err(format!("feature name '{name}' appears twice"));
+                return Err(ModelProblem::Invalid(format!(
+                    "feature name '{name}' appears twice"
+                )));
             }
             let (lo, hi) = (self.input_min[i], self.input_max[i]);
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "feature '{name}': bounds [{lo}, {hi}] must be finite with min < max"
-                ));
+                )));
             }
             // Physical sanity: the inputs are speeds, accelerations, distances and factors;
             // the normalized input `(x − min)/(max − min)` is computed for an f32 actor.
             if lo.abs() > MAX_BOUND || hi.abs() > MAX_BOUND || hi - lo < MIN_SPAN {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "feature '{name}': bounds [{lo:e}, {hi:e}] are outside the sane range (|bound| ≤ {MAX_BOUND:e}, max − min ≥ {MIN_SPAN:e})"
-                ));
+                )));
             }
         }
         if let Some(bg) = &self.background {
             if bg.n_features != n_in || bg.states.is_empty() || bg.states.len() % n_in != 0 {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "background has {} values for {} features, expected K x {n_in}",
                     bg.states.len(),
                     bg.n_features
-                ));
+                )));
             }
             if let Some(j) = bg.states.iter().position(|x| !x.is_finite()) {
-                return Err(format!(
+                return Err(ModelProblem::Invalid(format!(
                     "background.states has a non-finite value at element {j}"
-                ));
+                )));
             }
             if let Some(w) = &bg.weights {
                 if w.len() != bg.len() {
-                    return Err(format!(
+                    return Err(ModelProblem::Invalid(format!(
                         "background.weights has {} values for {} states",
                         w.len(),
                         bg.len()
-                    ));
+                    )));
                 }
                 if w.iter().any(|x| !x.is_finite() || *x < 0.0) {
-                    return Err("background.weights must be finite and non-negative".into());
+                    return Err(ModelProblem::Invalid(
+                        "background.weights must be finite and non-negative".into(),
+                    ));
                 }
             }
         }
@@ -430,16 +488,18 @@ impl ActorModel {
 fn json_meta<T: serde::de::DeserializeOwned>(
     meta: &BTreeMap<String, String>,
     key: &str,
-) -> Result<T, String> {
+) -> Result<T, ModelProblem> {
     let s = meta
         .get(key)
-        .ok_or_else(|| format!("metadata key '{key}' is missing"))?;
-    serde_json::from_str(s)
-        .map_err(|e| format!("metadata key '{key}' is not a valid JSON array: {e}"))
+        .ok_or_else(|| ModelProblem::MissingMetadata(key.to_string()))?;
+    serde_json::from_str(s).map_err(|source| ModelProblem::Metadata {
+        key: key.to_string(),
+        source,
+    })
 }
 
 /// Writes `bytes` to a temporary file next to `path`, then renames it over `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -449,9 +509,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| format!("writing {}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
+    if let Err(source) = std::fs::write(&tmp, bytes) {
+        return Err(WriteError::Write { tmp, source });
+    }
+    std::fs::rename(&tmp, path).map_err(|source| {
         let _ = std::fs::remove_file(&tmp);
-        format!("renaming {} to {}: {e}", tmp.display(), path.display())
+        WriteError::Rename {
+            tmp: tmp.clone(),
+            path: path.to_path_buf(),
+            source,
+        }
     })
 }

@@ -1,10 +1,44 @@
 //! Small helpers over the `safetensors` format: build a file from f32/f64/u64 tensors and a
 //! string metadata map, and read tensors back with dtype and shape checks. Used by the actor
-//! model file and by training checkpoints. Errors are plain problem descriptions; callers add
-//! the file name.
+//! model file and by training checkpoints. Errors ([`TensorError`]) name the tensor, not the
+//! file; callers add the file name.
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use safetensors::SafeTensorError;
 use std::collections::{BTreeMap, HashMap};
+
+/// A tensor file that cannot be built or read, or a tensor that is missing or of the wrong
+/// dtype or shape.
+#[derive(Debug, thiserror::Error)]
+pub enum TensorError {
+    #[error("not a valid safetensors file ({})", describe(.0))]
+    Invalid(#[source] SafeTensorError),
+    #[error("tensor {name}: {source:?}")]
+    View {
+        name: String,
+        #[source]
+        source: SafeTensorError,
+    },
+    #[error("serializing: {0:?}")]
+    Serialize(#[source] SafeTensorError),
+    #[error("tensor '{0}' is missing")]
+    Missing(String),
+    #[error("tensor '{name}' has dtype {got:?}, expected {want:?}")]
+    Dtype {
+        name: String,
+        got: Dtype,
+        want: Dtype,
+    },
+    #[error("tensor '{name}' has shape {got:?}, expected {want:?}")]
+    Shape {
+        name: String,
+        got: Vec<usize>,
+        want: Vec<usize>,
+    },
+}
+
+/// The result of reading or building a tensor file.
+pub type TensorResult<T> = Result<T, TensorError>;
 
 /// Tensors and metadata to be written as one safetensors file.
 #[derive(Debug, Default)]
@@ -40,11 +74,15 @@ impl TensorWriter {
     }
 
     /// The file's bytes.
-    pub fn serialize(&self) -> Result<Vec<u8>, String> {
+    pub fn serialize(&self) -> TensorResult<Vec<u8>> {
         let mut views = Vec::with_capacity(self.tensors.len());
         for (name, dtype, shape, bytes) in &self.tensors {
-            let v = TensorView::new(*dtype, shape.clone(), bytes)
-                .map_err(|e| format!("tensor {name}: {e:?}"))?;
+            let v = TensorView::new(*dtype, shape.clone(), bytes).map_err(|source| {
+                TensorError::View {
+                    name: name.clone(),
+                    source,
+                }
+            })?;
             views.push((name.clone(), v));
         }
         let meta: HashMap<String, String> = self
@@ -52,7 +90,7 @@ impl TensorWriter {
             .iter()
             .map(|(k, v)| (k.clone(), v.clone()))
             .collect();
-        safetensors::serialize(views, &Some(meta)).map_err(|e| format!("serializing: {e:?}"))
+        safetensors::serialize(views, &Some(meta)).map_err(TensorError::Serialize)
     }
 }
 
@@ -64,16 +102,14 @@ pub struct TensorReader<'a> {
 
 impl<'a> TensorReader<'a> {
     /// Parses the header (the bytes stay borrowed).
-    pub fn parse(bytes: &'a [u8]) -> Result<Self, String> {
-        let (_, meta) = SafeTensors::read_metadata(bytes)
-            .map_err(|e| format!("not a valid safetensors file ({})", describe(&e)))?;
+    pub fn parse(bytes: &'a [u8]) -> TensorResult<Self> {
+        let (_, meta) = SafeTensors::read_metadata(bytes).map_err(TensorError::Invalid)?;
         let metadata = meta
             .metadata()
             .as_ref()
             .map(|m| m.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
             .unwrap_or_default();
-        let st = SafeTensors::deserialize(bytes)
-            .map_err(|e| format!("not a valid safetensors file ({})", describe(&e)))?;
+        let st = SafeTensors::deserialize(bytes).map_err(TensorError::Invalid)?;
         Ok(TensorReader { st, metadata })
     }
 
@@ -89,14 +125,14 @@ impl<'a> TensorReader<'a> {
     }
 
     /// Shape of a tensor, or an error if it is missing.
-    pub fn shape(&self, name: &str) -> Result<Vec<usize>, String> {
+    pub fn shape(&self, name: &str) -> TensorResult<Vec<usize>> {
         self.view(name).map(|v| v.shape().to_vec())
     }
 
-    fn view(&self, name: &str) -> Result<TensorView<'a>, String> {
+    fn view(&self, name: &str) -> TensorResult<TensorView<'a>> {
         self.st
             .tensor(name)
-            .map_err(|_| format!("tensor '{name}' is missing"))
+            .map_err(|_| TensorError::Missing(name.to_string()))
     }
 
     fn raw(
@@ -104,31 +140,30 @@ impl<'a> TensorReader<'a> {
         name: &str,
         dtype: Dtype,
         shape: Option<&[usize]>,
-    ) -> Result<(Vec<usize>, &'a [u8]), String> {
+    ) -> TensorResult<(Vec<usize>, &'a [u8])> {
         let v = self.view(name)?;
         if v.dtype() != dtype {
-            return Err(format!(
-                "tensor '{name}' has dtype {:?}, expected {dtype:?}",
-                v.dtype()
-            ));
+            return Err(TensorError::Dtype {
+                name: name.to_string(),
+                got: v.dtype(),
+                want: dtype,
+            });
         }
         let s = v.shape().to_vec();
         if let Some(want) = shape {
             if s != want {
-                return Err(format!(
-                    "tensor '{name}' has shape {s:?}, expected {want:?}"
-                ));
+                return Err(TensorError::Shape {
+                    name: name.to_string(),
+                    got: s,
+                    want: want.to_vec(),
+                });
             }
         }
         Ok((s, v.data()))
     }
 
     /// An f32 tensor; with `shape` it must have exactly that shape.
-    pub fn f32(
-        &self,
-        name: &str,
-        shape: Option<&[usize]>,
-    ) -> Result<(Vec<usize>, Vec<f32>), String> {
+    pub fn f32(&self, name: &str, shape: Option<&[usize]>) -> TensorResult<(Vec<usize>, Vec<f32>)> {
         let (s, d) = self.raw(name, Dtype::F32, shape)?;
         let v = d
             .chunks_exact(4)
@@ -138,11 +173,7 @@ impl<'a> TensorReader<'a> {
     }
 
     /// An f64 tensor; with `shape` it must have exactly that shape.
-    pub fn f64(
-        &self,
-        name: &str,
-        shape: Option<&[usize]>,
-    ) -> Result<(Vec<usize>, Vec<f64>), String> {
+    pub fn f64(&self, name: &str, shape: Option<&[usize]>) -> TensorResult<(Vec<usize>, Vec<f64>)> {
         let (s, d) = self.raw(name, Dtype::F64, shape)?;
         let v = d
             .chunks_exact(8)
@@ -152,11 +183,7 @@ impl<'a> TensorReader<'a> {
     }
 
     /// A u64 tensor; with `shape` it must have exactly that shape.
-    pub fn u64(
-        &self,
-        name: &str,
-        shape: Option<&[usize]>,
-    ) -> Result<(Vec<usize>, Vec<u64>), String> {
+    pub fn u64(&self, name: &str, shape: Option<&[usize]>) -> TensorResult<(Vec<usize>, Vec<u64>)> {
         let (s, d) = self.raw(name, Dtype::U64, shape)?;
         let v = d
             .chunks_exact(8)
@@ -166,7 +193,7 @@ impl<'a> TensorReader<'a> {
     }
 }
 
-fn describe(e: &safetensors::SafeTensorError) -> String {
+fn describe(e: &SafeTensorError) -> String {
     use safetensors::SafeTensorError as E;
     match e {
         E::HeaderTooSmall => "file too short for a header".into(),

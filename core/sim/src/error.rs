@@ -28,3 +28,34 @@ pub struct ActionsError {
     /// What is wrong with it.
     pub message: String,
 }
+
+/// The tracks of a [`crate::TrackSource`] cannot be had.
+#[derive(Debug, Error)]
+pub enum TrackSourceError {
+    #[error(transparent)]
+    Preset(#[from] TrackError),
+    #[error("{}: {source}", path.display())]
+    File {
+        path: std::path::PathBuf,
+        #[source]
+        source: TrackFileError,
+    },
+}
+
+/// Why a track file cannot be used.
+#[derive(Debug, Error)]
+pub enum TrackFileError {
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    #[error(transparent)]
+    Track(#[from] TrackError),
+}
+
+/// The power model's JSON does not describe the original's 2-10-10-10-1 network.
+#[derive(Debug, Error)]
+pub enum PowerModelError {
+    #[error("{0}")]
+    Json(#[source] serde_json::Error),
+    #[error("power model layers must be 2x10, 10x10, 10x10, 10x1")]
+    Shape,
+}

@@ -171,6 +171,26 @@ impl Observation {
     }
 }
 
+/// A feature name the simulator does not provide.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("the model asks for feature '{0}', which the simulator does not provide")]
+pub struct UnknownFeature(pub String);
+
+/// A feature by its name or its reference-CSV name ([`Feature::from_name`]).
+impl std::str::FromStr for Feature {
+    type Err = UnknownFeature;
+
+    fn from_str(name: &str) -> Result<Feature, UnknownFeature> {
+        Feature::from_name(name).ok_or_else(|| UnknownFeature(name.to_string()))
+    }
+}
+
+/// Maps feature names (as a model file stores them) to features, in order; the first name the
+/// simulator does not provide is the error.
+pub fn features_by_name<S: AsRef<str>>(names: &[S]) -> Result<Vec<Feature>, UnknownFeature> {
+    names.iter().map(|n| n.as_ref().parse()).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -32,13 +32,15 @@ pub use accel::AccelTables;
 pub use actions::parse_actions;
 pub use env::{Env, EnvConfig, RewardTerms, Step, StepInfo, VehicleState};
 pub use envelope::{Envelope, Verdict};
-pub use error::{ActionsError, TrackError};
-pub use features::{Feature, Observation, ACTOR_FEATURES, ALL_FEATURES};
+pub use error::{ActionsError, PowerModelError, TrackError, TrackFileError, TrackSourceError};
+pub use features::{
+    features_by_name, Feature, Observation, UnknownFeature, ACTOR_FEATURES, ALL_FEATURES,
+};
 pub use fmt::py_repr;
 pub use power::PowerModel;
 pub use rng::{gym_seed_key, Mt19937, TrackRng};
 pub use rollout::{rollout, Rollout, CSV_COLUMNS};
-pub use track::{Sensor, SensorReading, Track, TrackSource};
+pub use track::{Preset, Sensor, SensorReading, Track, TrackSource};
 
 /// Control period in seconds (10 Hz).
 pub const DT: f64 = 0.1;

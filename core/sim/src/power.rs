@@ -1,6 +1,7 @@
 //! The BMW i3 power model: a small MLP from (speed, acceleration) to electric power, with its
 //! embedded weights.
 
+use crate::PowerModelError;
 use serde::Deserialize;
 
 /// The embedded weights of the BMW i3 2014 power model (copied from the original environment).
@@ -58,14 +59,13 @@ impl PowerModel {
     /// The embedded BMW i3 2014 model.
     pub fn bmw_i3() -> Self {
         // The data file is part of the crate and checked by the tests.
-        #[allow(clippy::expect_used)]
         Self::from_json(BMW_I3_JSON).expect("embedded power model is valid")
     }
 
     /// Reads a model in the original's JSON layout (`layers: [{W: [n_in][n_out], b}]`).
-    pub fn from_json(text: &str) -> Result<Self, String> {
-        let p: PowerJson = serde_json::from_str(text).map_err(|e| e.to_string())?;
-        let bad = || "power model layers must be 2x10, 10x10, 10x10, 10x1".to_string();
+    pub fn from_json(text: &str) -> Result<Self, PowerModelError> {
+        let p: PowerJson = serde_json::from_str(text).map_err(PowerModelError::Json)?;
+        let bad = || PowerModelError::Shape;
         if p.layers.len() != 4 {
             return Err(bad());
         }

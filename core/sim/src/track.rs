@@ -1,7 +1,7 @@
 //! Tracks: speed-limit signs along the route, the presets, random tracks from the original's
 //! MT19937 stream, and JSON track files.
 
-use crate::{TrackError, SENSOR_RANGE};
+use crate::{TrackError, TrackFileError, TrackSourceError, SENSOR_RANGE};
 use serde_json::Value;
 
 /// The lowest speed limit a track may set: 1 km/h (m/s). Below it a limit is not a road's.
@@ -83,16 +83,8 @@ impl Track {
     /// `original` (50/80/40/50 km/h, the environment's default) and `paper`
     /// (50/120/40/50 km/h, the paper's test drive).
     pub fn preset(name: &str) -> Result<Self, TrackError> {
-        let limits: [f64; 4] = match name {
-            "original" => [50.0, 80.0, 40.0, 50.0],
-            "paper" => [50.0, 120.0, 40.0, 50.0],
-            other => return Err(TrackError::UnknownPreset(other.to_string())),
-        };
-        Self::deterministic(&[0.0, 250.0, 500.0, 750.0], &limits)
+        name.parse::<Preset>()?.track()
     }
-
-    /// Names of the presets accepted by [`Track::preset`].
-    pub const PRESETS: [&'static str; 2] = ["original", "paper"];
 
     /// A track drawn by the random generator (positions m, limits km/h): limits are stored as
     /// `kmh / 3.6` in f64, as the original's stochastic track does.
@@ -241,9 +233,12 @@ impl Sensor for Track {
     }
 }
 
-/// Checks a sign list; on failure returns which element (positions?, index) and the problem.
-#[allow(clippy::type_complexity)]
-fn validate(pos: &[f64], lim: &[f64]) -> Result<(), (Option<(bool, usize)>, String)> {
+/// A problem with a sign list: the element it is about, if one (`(true, i)`: position `i`,
+/// `(false, i)`: speed limit `i`), and what is wrong.
+type SignFault = (Option<(bool, usize)>, String);
+
+/// Checks a sign list; on failure returns which element and the problem.
+fn validate(pos: &[f64], lim: &[f64]) -> Result<(), SignFault> {
     if pos.is_empty() {
         return Err((None, "the track has no speed-limit signs".into()));
     }
@@ -437,11 +432,59 @@ mod tests {
     }
 }
 
+/// The named track layouts of [`Track::preset`]; the default is `paper`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Preset {
+    /// 50/80/40/50 km/h, the environment's default.
+    Original,
+    /// 50/120/40/50 km/h, the paper's test drive.
+    #[default]
+    Paper,
+}
+
+impl Preset {
+    pub const ALL: [Preset; 2] = [Preset::Original, Preset::Paper];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Original => "original",
+            Preset::Paper => "paper",
+        }
+    }
+
+    /// The layout: signs at 0/250/500/750 m with the preset's limits.
+    pub fn track(self) -> Result<Track, TrackError> {
+        let limits: [f64; 4] = match self {
+            Preset::Original => [50.0, 80.0, 40.0, 50.0],
+            Preset::Paper => [50.0, 120.0, 40.0, 50.0],
+        };
+        Track::deterministic(&[0.0, 250.0, 500.0, 750.0], &limits)
+    }
+}
+
+impl std::str::FromStr for Preset {
+    type Err = TrackError;
+
+    fn from_str(name: &str) -> Result<Preset, TrackError> {
+        Preset::ALL
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| TrackError::UnknownPreset(name.to_string()))
+    }
+}
+
+impl std::fmt::Display for Preset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Where an environment's tracks come from (what `--preset`, `--seed` and `--track` select).
 #[derive(Debug, Clone, PartialEq)]
 pub enum TrackSource {
     /// A named layout (see [`Track::preset`]).
-    Preset(String),
+    Preset(Preset),
     /// Random tracks after `seed(N)`, a new one at every reset.
     Seed(u64),
     /// A `*_track.json` file.
@@ -450,17 +493,19 @@ pub enum TrackSource {
 
 impl TrackSource {
     /// Builds the environment; errors name the file (and line) or preset.
-    pub fn env(&self, cfg: crate::EnvConfig) -> Result<crate::Env, String> {
+    pub fn env(&self, cfg: crate::EnvConfig) -> Result<crate::Env, TrackSourceError> {
+        let file = |path: &std::path::Path, source| TrackSourceError::File {
+            path: path.to_path_buf(),
+            source,
+        };
         Ok(match self {
-            TrackSource::Preset(name) => {
-                crate::Env::fixed(Track::preset(name).map_err(|e| e.to_string())?, cfg)
-            }
+            TrackSource::Preset(p) => crate::Env::fixed(p.track()?, cfg),
             TrackSource::Seed(seed) => crate::Env::random(*seed, cfg),
             TrackSource::File(path) => {
-                let text = std::fs::read_to_string(path)
-                    .map_err(|e| format!("{}: {e}", path.display()))?;
-                let track =
-                    Track::from_json_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+                let text =
+                    std::fs::read_to_string(path).map_err(|e| file(path, TrackFileError::Io(e)))?;
+                let track = Track::from_json_str(&text)
+                    .map_err(|e| file(path, TrackFileError::Track(e)))?;
                 crate::Env::fixed(track, cfg)
             }
         })

@@ -86,7 +86,7 @@ impl Discovery {
     pub fn from_vars(
         var: impl Fn(&str) -> Option<String>,
         force_localhost: bool,
-        resolve: impl Fn(&str) -> Result<Ipv4Addr, String>,
+        resolve: impl Fn(&str) -> Result<Ipv4Addr, ResolveError>,
     ) -> Result<Discovery, DiscoveryError> {
         let get = |k: &str| {
             var(k)
@@ -220,7 +220,7 @@ impl Discovery {
 
 fn parse_peer(
     entry: &str,
-    resolve: &impl Fn(&str) -> Result<Ipv4Addr, String>,
+    resolve: &impl Fn(&str) -> Result<Ipv4Addr, ResolveError>,
 ) -> Result<Ipv4Addr, DiscoveryError> {
     let err = |why: &str| DiscoveryError::Peer {
         peer: entry.to_string(),
@@ -242,22 +242,31 @@ fn parse_peer(
             "is not an address or host name (a port cannot be given: peers are probed on the \
              well-known discovery ports)",
         )),
-        Err(_) => resolve(entry).map_err(|why| err(&why)),
+        Err(_) => resolve(entry).map_err(|why| err(&why.to_string())),
     }
 }
 
+/// Why a peer's host name gives no address.
+#[derive(Debug, thiserror::Error)]
+pub enum ResolveError {
+    #[error("cannot be resolved: {0}")]
+    Lookup(#[source] std::io::Error),
+    #[error("has no IPv4 address")]
+    NoIpv4,
+}
+
 /// Resolves a host name to its first IPv4 address (as rmw_fastrtps does).
-fn resolve(name: &str) -> Result<Ipv4Addr, String> {
+fn resolve(name: &str) -> Result<Ipv4Addr, ResolveError> {
     let addrs = (name, 0u16)
         .to_socket_addrs()
-        .map_err(|e| format!("cannot be resolved: {e}"))?;
+        .map_err(ResolveError::Lookup)?;
     addrs
         .filter_map(|a| match a.ip() {
             IpAddr::V4(v4) => Some(v4),
             IpAddr::V6(_) => None,
         })
         .next()
-        .ok_or_else(|| "has no IPv4 address".to_string())
+        .ok_or(ResolveError::NoIpv4)
 }
 
 /// The local address the kernel would send from to reach `peer` (no packet is sent).
@@ -428,7 +437,7 @@ mod tests {
             force,
             |name| match name {
                 "peer.example" => Ok(Ipv4Addr::new(198, 18, 0, 9)),
-                _ => Err("cannot be resolved: unknown host".into()),
+                _ => Err(ResolveError::Lookup(std::io::Error::other("unknown host"))),
             },
         )
     }

@@ -8,14 +8,7 @@ use rlshap_sim::{AccelTables, Feature};
 
 /// Resolves a model's feature names to simulator features; an unknown name is an error.
 pub fn resolve(names: &[String]) -> Result<Vec<Feature>> {
-    names
-        .iter()
-        .map(|n| {
-            Feature::from_name(n).ok_or_else(|| {
-                anyhow!("the model asks for feature '{n}', which the simulator does not provide")
-            })
-        })
-        .collect()
+    Ok(rlshap_sim::features_by_name(names)?)
 }
 
 /// The raw value of one feature from a state and its preview.
@@ -29,19 +22,6 @@ pub fn value(f: Feature, s: &VehicleState, p: &SpeedLimitPreview) -> f64 {
         Feature::FutureDistance1 => p.future_distance_1,
         Feature::FutureDistance2 => p.future_distance_2,
         Feature::EnergyFactor => s.energy_factor,
-    }
-}
-
-/// All raw values in order; `Err` names the first non-finite feature.
-pub fn values(
-    features: &[Feature],
-    s: &VehicleState,
-    p: &SpeedLimitPreview,
-) -> Result<Vec<f64>, String> {
-    let v: Vec<f64> = features.iter().map(|&f| value(f, s, p)).collect();
-    match features.iter().zip(&v).find(|(_, x)| !x.is_finite()) {
-        Some((f, x)) => Err(format!("feature {} is {x}", f.name())),
-        None => Ok(v),
     }
 }
 

@@ -214,6 +214,23 @@ pub fn init(node: &str) {
     tracing::debug!(node, "logging initialized");
 }
 
+/// `e` and its causes on one line (`outer: inner: …`) as anyhow's `{:#}` prints them, except
+/// that a cause whose message the line already holds is left out: the libraries' errors embed
+/// their source's message in their own and also return it from `source()` (for matching).
+pub fn error_line(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let m = cause.to_string();
+        if line.is_empty() {
+            line = m;
+        } else if !line.contains(&m) {
+            line.push_str(": ");
+            line.push_str(&m);
+        }
+    }
+    line
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -252,5 +269,17 @@ mod tests {
         ] {
             assert!(!harmless_dds_message(m), "{m}");
         }
+    }
+
+    #[test]
+    fn error_line_leaves_out_causes_already_in_the_message() {
+        #[derive(Debug, thiserror::Error)]
+        #[error("reading x: {0}")]
+        struct Outer(#[source] std::io::Error);
+        let io = || std::io::Error::new(std::io::ErrorKind::NotFound, "gone");
+        let e = anyhow::Error::new(Outer(io())).context("loading");
+        assert_eq!(error_line(&e), "loading: reading x: gone");
+        let plain = anyhow::Error::new(io()).context("loading");
+        assert_eq!(error_line(&plain), "loading: gone");
     }
 }

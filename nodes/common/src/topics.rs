@@ -1,5 +1,14 @@
 //! The suite's topic names under one namespace.
 
+/// A `--namespace` that is not an absolute, valid ROS name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum NamespaceError {
+    #[error("namespace '{0}' must be absolute (start with '/')")]
+    Relative(String),
+    #[error("namespace '{0}' is not a valid ROS name")]
+    Invalid(String),
+}
+
 /// The suite's topic names under one namespace (default `/longicontrol`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Topics {
@@ -17,12 +26,10 @@ impl Topics {
 
     /// Topic names under `namespace` (absolute, e.g. `/longicontrol`); `/clock` and
     /// `/diagnostics` stay global, as ROS tools expect.
-    pub fn new(namespace: &str) -> Result<Topics, String> {
+    pub fn new(namespace: &str) -> Result<Topics, NamespaceError> {
         let ns = namespace.trim_end_matches('/');
         if !ns.starts_with('/') && !ns.is_empty() {
-            return Err(format!(
-                "namespace '{namespace}' must be absolute (start with '/')"
-            ));
+            return Err(NamespaceError::Relative(namespace.to_string()));
         }
         let valid = ns.split('/').skip(1).all(|p| {
             !p.is_empty()
@@ -30,7 +37,7 @@ impl Topics {
                 && !p.starts_with(|c: char| c.is_ascii_digit())
         });
         if !valid {
-            return Err(format!("namespace '{namespace}' is not a valid ROS name"));
+            return Err(NamespaceError::Invalid(namespace.to_string()));
         }
         Ok(Topics {
             state: format!("{ns}/vehicle_state"),

@@ -29,7 +29,7 @@ use rlshap_node::qos::{clock_profile, diagnostics_profile};
 use rlshap_node::ros_log;
 use rlshap_node::shutdown::Shutdown;
 use rlshap_node::{NodeArgs, RosNode, Sub, WaitSet};
-use rlshap_sim::{EnvConfig, TrackSource};
+use rlshap_sim::{EnvConfig, Preset, TrackSource};
 use ros2_client::ros2::LogLevel;
 use ros2_client::Publisher;
 use std::path::PathBuf;
@@ -56,9 +56,9 @@ pub struct Args {
     /// Stepping mode.
     #[arg(long, value_enum, default_value_t = Mode::Lockstep)]
     pub mode: Mode,
-    /// Fixed route: `original` or `paper` [default: paper].
-    #[arg(long, group = "track_src")]
-    pub preset: Option<String>,
+    /// Fixed route [default: paper].
+    #[arg(long, value_enum, group = "track_src")]
+    pub preset: Option<Preset>,
     /// Random tracks drawn as the original after `seed(N)`, a new one per episode.
     #[arg(long, group = "track_src")]
     pub seed: Option<u64>,
@@ -110,7 +110,7 @@ impl Args {
         } else if let Some(s) = self.seed {
             TrackSource::Seed(s)
         } else {
-            TrackSource::Preset(self.preset.clone().unwrap_or_else(|| "paper".into()))
+            TrackSource::Preset(self.preset.unwrap_or_default())
         }
     }
 }

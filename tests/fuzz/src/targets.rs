@@ -265,7 +265,7 @@ pub fn model_file(bytes: &[u8]) -> Outcome {
             }
             Outcome::Accepted
         }
-        Err(e) => Outcome::Rejected(e),
+        Err(e) => Outcome::Rejected(e.to_string()),
     })
 }
 

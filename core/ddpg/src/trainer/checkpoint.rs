@@ -2,13 +2,13 @@
 //! targets, Adam state, replay buffer, RNG position, the environment's episode so far, noise
 //! state, curve) in one safetensors file tagged [`CHECKPOINT_FORMAT`].
 
-use super::{normalize, Best, TrainError, Trainer, CHECKPOINT_FORMAT, OBS_DIM};
+use super::{normalize, Best, CheckpointProblem, TrainError, Trainer, CHECKPOINT_FORMAT, OBS_DIM};
 use crate::agent::Agent;
 use crate::config::{Config, NoiseKind};
 use crate::noise::Noise;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rlshap_nn::tensor_file::{TensorReader, TensorWriter};
+use rlshap_nn::tensor_file::{TensorReader, TensorResult, TensorWriter};
 use rlshap_nn::{Adam, Grads, Mlp};
 use rlshap_sim::{Env, EnvConfig};
 use std::path::Path;
@@ -17,12 +17,14 @@ impl Trainer {
     /// Writes everything needed to continue the run exactly: networks, targets, Adam state,
     /// replay buffer, RNG position, the environment's episode so far, noise state, curve.
     pub fn save_checkpoint(&self, path: &Path) -> Result<(), TrainError> {
-        let err = |problem: String| TrainError::Checkpoint {
+        let err = |problem: CheckpointProblem| TrainError::Checkpoint {
             path: path.to_path_buf(),
             problem,
         };
         if !self.agent.is_finite() {
-            return Err(err("networks are not finite; checkpoint not written".into()));
+            return Err(err(CheckpointProblem::Invalid(
+                "networks are not finite; checkpoint not written".into(),
+            )));
         }
         let mut w = TensorWriter::new();
         let a = &self.agent;
@@ -96,52 +98,54 @@ impl Trainer {
         w.metadata.insert("step".into(), self.step.to_string());
         w.metadata.insert(
             "curve".into(),
-            serde_json::to_string(&self.curve).map_err(|e| err(e.to_string()))?,
+            serde_json::to_string(&self.curve).map_err(|e| err(CheckpointProblem::Curve(e)))?,
         );
-        let bytes = w.serialize().map_err(err)?;
-        rlshap_nn::model::write_atomic(path, &bytes).map_err(err)
+        let bytes = w.serialize().map_err(|e| err(e.into()))?;
+        rlshap_nn::model::write_atomic(path, &bytes).map_err(|e| err(e.into()))
     }
 
     /// Restores a run from a checkpoint. The configuration is the checkpoint's own.
     pub fn load_checkpoint(path: &Path) -> Result<Self, TrainError> {
-        let err = |problem: String| TrainError::Checkpoint {
+        let err = |problem: CheckpointProblem| TrainError::Checkpoint {
             path: path.to_path_buf(),
             problem,
         };
-        let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
-        let r = TensorReader::parse(&bytes).map_err(err)?;
+        let bytes = std::fs::read(path).map_err(|e| err(e.into()))?;
+        let r = TensorReader::parse(&bytes).map_err(|e| err(e.into()))?;
         let meta = |k: &str| {
-            r.metadata
-                .get(k)
-                .cloned()
-                .ok_or_else(|| err(format!("metadata key '{k}' is missing")))
+            r.metadata.get(k).cloned().ok_or_else(|| {
+                err(CheckpointProblem::Invalid(format!(
+                    "metadata key '{k}' is missing"
+                )))
+            })
         };
         let fmt = meta("format")?;
         if fmt != CHECKPOINT_FORMAT {
-            return Err(err(format!(
+            return Err(err(CheckpointProblem::Invalid(format!(
                 "format '{fmt}' is not a training checkpoint ({CHECKPOINT_FORMAT})"
-            )));
+            ))));
         }
         let cfg =
-            Config::from_toml(&meta("config")?).map_err(|e| err(format!("stored config: {e}")))?;
+            Config::from_toml(&meta("config")?).map_err(|e| err(CheckpointProblem::Config(e)))?;
         let seed: u64 = meta("seed")?
             .parse()
-            .map_err(|e| err(format!("seed: {e}")))?;
+            .map_err(|e| err(CheckpointProblem::Seed(e)))?;
         // Shapes come from a fresh agent built from the config.
         let mut tmp_rng = ChaCha8Rng::seed_from_u64(0);
         let fresh = Agent::new(OBS_DIM, &cfg.agent, &mut tmp_rng);
-        let actor = get_mlp(&r, "actor", &fresh.actor).map_err(err)?;
-        let critic = get_mlp(&r, "critic", &fresh.critic).map_err(err)?;
-        let actor_target = get_mlp(&r, "actor_target", &fresh.actor).map_err(err)?;
-        let critic_target = get_mlp(&r, "critic_target", &fresh.critic).map_err(err)?;
-        let c = r.u64("counters", Some(&[8])).map_err(err)?.1;
+        let actor = get_mlp(&r, "actor", &fresh.actor).map_err(|e| err(e.into()))?;
+        let critic = get_mlp(&r, "critic", &fresh.critic).map_err(|e| err(e.into()))?;
+        let actor_target = get_mlp(&r, "actor_target", &fresh.actor).map_err(|e| err(e.into()))?;
+        let critic_target =
+            get_mlp(&r, "critic_target", &fresh.critic).map_err(|e| err(e.into()))?;
+        let c = r.u64("counters", Some(&[8])).map_err(|e| err(e.into()))?.1;
         let mut ao = Adam::new(&actor, cfg.agent.actor_lr);
-        ao.m = get_grads(&r, "actor_opt.m", &actor).map_err(err)?;
-        ao.v = get_grads(&r, "actor_opt.v", &actor).map_err(err)?;
+        ao.m = get_grads(&r, "actor_opt.m", &actor).map_err(|e| err(e.into()))?;
+        ao.v = get_grads(&r, "actor_opt.v", &actor).map_err(|e| err(e.into()))?;
         ao.t = c[5];
         let mut co = Adam::new(&critic, cfg.agent.critic_lr);
-        co.m = get_grads(&r, "critic_opt.m", &critic).map_err(err)?;
-        co.v = get_grads(&r, "critic_opt.v", &critic).map_err(err)?;
+        co.m = get_grads(&r, "critic_opt.m", &critic).map_err(|e| err(e.into()))?;
+        co.v = get_grads(&r, "critic_opt.v", &critic).map_err(|e| err(e.into()))?;
         co.t = c[6];
         let agent = Agent::from_parts(
             OBS_DIM,
@@ -153,9 +157,11 @@ impl Trainer {
             Some((ao, co)),
         );
         if !agent.is_finite() {
-            return Err(err("networks contain NaN or infinity".into()));
+            return Err(err(CheckpointProblem::Invalid(
+                "networks contain NaN or infinity".into(),
+            )));
         }
-        let rs = r.u64("rng.state", Some(&[7])).map_err(err)?.1;
+        let rs = r.u64("rng.state", Some(&[7])).map_err(|e| err(e.into()))?.1;
         let mut seed_bytes = [0u8; 32];
         for i in 0..4 {
             seed_bytes[i * 8..(i + 1) * 8].copy_from_slice(&rs[i].to_le_bytes());
@@ -167,26 +173,41 @@ impl Trainer {
         let mut t = Trainer::with_agent(cfg, seed, agent, rng);
         let (len, head) = (c[4] as usize, c[3] as usize);
         if len > t.buffer.capacity || head >= t.buffer.capacity.max(1) {
-            return Err(err(format!(
+            return Err(err(CheckpointProblem::Invalid(format!(
                 "replay buffer counters {head}/{len} out of range"
-            )));
+            ))));
         }
         let rb = &mut t.buffer;
-        rb.obs = r.f32("replay.obs", Some(&[len, OBS_DIM])).map_err(err)?.1;
+        rb.obs = r
+            .f32("replay.obs", Some(&[len, OBS_DIM]))
+            .map_err(|e| err(e.into()))?
+            .1;
         rb.next_obs = r
             .f32("replay.next_obs", Some(&[len, OBS_DIM]))
-            .map_err(err)?
+            .map_err(|e| err(e.into()))?
             .1;
-        rb.act = r.f32("replay.act", Some(&[len])).map_err(err)?.1;
-        rb.rew = r.f32("replay.rew", Some(&[len])).map_err(err)?.1;
-        rb.done = r.f32("replay.done", Some(&[len])).map_err(err)?.1;
+        rb.act = r
+            .f32("replay.act", Some(&[len]))
+            .map_err(|e| err(e.into()))?
+            .1;
+        rb.rew = r
+            .f32("replay.rew", Some(&[len]))
+            .map_err(|e| err(e.into()))?
+            .1;
+        rb.done = r
+            .f32("replay.done", Some(&[len]))
+            .map_err(|e| err(e.into()))?
+            .1;
         rb.len = len;
         rb.head = head;
         t.step = c[0];
         t.episodes = c[1];
         // Rebuild the environment: the same resets, then the current episode's actions.
         let resets = c[2];
-        let actions = r.f64("env.episode_actions", None).map_err(err)?.1;
+        let actions = r
+            .f64("env.episode_actions", None)
+            .map_err(|e| err(e.into()))?
+            .1;
         let mut env = Env::random(seed, EnvConfig::default());
         let mut obs = env.reset();
         for _ in 1..resets {
@@ -195,11 +216,14 @@ impl Trainer {
         for &a in &actions {
             obs = env.step(a).obs;
         }
-        let stored = r.f64("env.obs_raw", Some(&[8])).map_err(err)?.1;
+        let stored = r
+            .f64("env.obs_raw", Some(&[8]))
+            .map_err(|e| err(e.into()))?
+            .1;
         if stored.as_slice() != obs.raw.as_slice() {
-            return Err(err(
+            return Err(err(CheckpointProblem::Invalid(
                 "environment replay does not reproduce the stored state".into(),
-            ));
+            )));
         }
         t.env = env;
         t.obs = obs;
@@ -208,11 +232,14 @@ impl Trainer {
         t.episode_actions = actions;
         t.recent_returns = r
             .f64("train.recent_returns", None)
-            .map_err(err)?
+            .map_err(|e| err(e.into()))?
             .1
             .into_iter()
             .collect();
-        let sc = r.f64("train.scalars", Some(&[6])).map_err(err)?.1;
+        let sc = r
+            .f64("train.scalars", Some(&[6]))
+            .map_err(|e| err(e.into()))?
+            .1;
         t.episode_return = sc[0];
         t.noise = Noise::new(t.cfg.noise.kind, t.cfg.noise.theta);
         if t.cfg.noise.kind == NoiseKind::Ou {
@@ -220,13 +247,14 @@ impl Trainer {
         }
         t.stat_sums = [sc[2], sc[3], sc[4]];
         t.elapsed_s = sc[5];
-        t.curve = serde_json::from_str(&meta("curve")?).map_err(|e| err(format!("curve: {e}")))?;
+        t.curve =
+            serde_json::from_str(&meta("curve")?).map_err(|e| err(CheckpointProblem::Curve(e)))?;
         if r.has("best.info") {
-            let info = r.f64("best.info", Some(&[2])).map_err(err)?.1;
+            let info = r.f64("best.info", Some(&[2])).map_err(|e| err(e.into()))?.1;
             t.best = Some(Best {
                 step: info[0] as u64,
                 eval_mean_return: info[1],
-                actor: get_mlp(&r, "best", &t.agent.actor).map_err(err)?,
+                actor: get_mlp(&r, "best", &t.agent.actor).map_err(|e| err(e.into()))?,
             });
         }
         Ok(t)
@@ -249,7 +277,7 @@ fn put_mlp(w: &mut TensorWriter, prefix: &str, m: &Mlp<f32>) {
     }
 }
 
-fn get_mlp(r: &TensorReader<'_>, prefix: &str, like: &Mlp<f32>) -> Result<Mlp<f32>, String> {
+fn get_mlp(r: &TensorReader<'_>, prefix: &str, like: &Mlp<f32>) -> TensorResult<Mlp<f32>> {
     let mut m = like.clone();
     for (i, l) in m.layers.iter_mut().enumerate() {
         let (n_in, n_out) = (l.n_in(), l.n_out());
@@ -274,7 +302,7 @@ fn put_grads(w: &mut TensorWriter, prefix: &str, g: &Grads<f32>, like: &Mlp<f32>
     }
 }
 
-fn get_grads(r: &TensorReader<'_>, prefix: &str, like: &Mlp<f32>) -> Result<Grads<f32>, String> {
+fn get_grads(r: &TensorReader<'_>, prefix: &str, like: &Mlp<f32>) -> TensorResult<Grads<f32>> {
     let mut g = Grads::zeros_like(like);
     for (i, l) in like.layers.iter().enumerate() {
         g.weight[i] = r
