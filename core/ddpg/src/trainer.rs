@@ -26,7 +26,7 @@ mod checkpoint;
 /// Number of actor inputs (the paper's seven features).
 pub const OBS_DIM: usize = ACTOR_FEATURES.len();
 /// Format tag of checkpoint files.
-pub const CHECKPOINT_FORMAT: &str = "rlshap-ddpg-checkpoint-v1";
+pub const CHECKPOINT_FORMAT: &str = "rlshap-ddpg-checkpoint-v2";
 const RECENT: usize = 10;
 
 /// A training failure.
@@ -60,10 +60,8 @@ pub enum CheckpointProblem {
     Write(#[from] rlshap_nn::WriteError),
     #[error("stored config: {0}")]
     Config(#[source] crate::ConfigError),
-    #[error("seed: {0}")]
-    Seed(#[source] std::num::ParseIntError),
-    #[error("curve: {0}")]
-    Curve(#[source] serde_json::Error),
+    #[error("state: {0}")]
+    State(#[source] serde_json::Error),
     /// A value that does not fit the run (format tag, counters, finiteness, replay).
     #[error("{0}")]
     Invalid(String),

@@ -122,6 +122,31 @@ fn bad_checkpoints_are_clear_errors() {
     t.export_model("m").save(&model).unwrap();
     let e = Trainer::load_checkpoint(&model).unwrap_err().to_string();
     assert!(e.contains("not a training checkpoint"), "{e}");
+    // A checkpoint of the positional format before the state became one serde struct.
+    let mut w = rlshap_nn::tensor_file::TensorWriter::new();
+    w.f64("train.scalars", &[1], &[0.0]);
+    w.metadata
+        .insert("format".into(), "rlshap-ddpg-checkpoint-v1".into());
+    let old = dir.path().join("v1.safetensors");
+    std::fs::write(&old, w.serialize().unwrap()).unwrap();
+    let e = Trainer::load_checkpoint(&old).unwrap_err().to_string();
+    assert!(
+        e.contains("v1.safetensors") && e.contains("older version"),
+        "{e}"
+    );
+    // A state that does not parse names the key.
+    let mut w = rlshap_nn::tensor_file::TensorWriter::new();
+    w.f64("x", &[1], &[0.0]);
+    w.metadata.insert(
+        "format".into(),
+        rlshap_ddpg::trainer::CHECKPOINT_FORMAT.into(),
+    );
+    w.metadata.insert("config".into(), small_config().to_toml());
+    w.metadata.insert("state".into(), "{\"seed\": 1}".into());
+    let bad = dir.path().join("state.safetensors");
+    std::fs::write(&bad, w.serialize().unwrap()).unwrap();
+    let e = Trainer::load_checkpoint(&bad).unwrap_err().to_string();
+    assert!(e.contains("state: missing field"), "{e}");
 }
 
 #[test]

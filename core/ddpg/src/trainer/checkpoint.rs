@@ -1,8 +1,13 @@
-//! Checkpoints of a training run: everything needed to continue it exactly (networks,
-//! targets, Adam state, replay buffer, RNG position, the environment's episode so far, noise
-//! state, curve) in one safetensors file tagged [`CHECKPOINT_FORMAT`].
+//! Checkpoints of a training run: everything needed to continue it exactly, in one
+//! safetensors file tagged [`CHECKPOINT_FORMAT`]. The tensors hold the networks, their targets,
+//! the Adam moments, the best actor and the replay buffer; everything else (counters, the RNG
+//! position, the episode so far, running statistics, the learning curve) is one serde struct,
+//! [`RunState`], stored as JSON under `__metadata__["state"]` (floats round-trip exactly), with
+//! the configuration as TOML under `config`.
 
-use super::{normalize, Best, CheckpointProblem, TrainError, Trainer, CHECKPOINT_FORMAT, OBS_DIM};
+use super::{
+    normalize, Best, CheckpointProblem, CurvePoint, TrainError, Trainer, CHECKPOINT_FORMAT, OBS_DIM,
+};
 use crate::agent::Agent;
 use crate::config::{Config, NoiseKind};
 use crate::noise::Noise;
@@ -11,7 +16,54 @@ use rand_chacha::ChaCha8Rng;
 use rlshap_nn::tensor_file::{TensorReader, TensorResult, TensorWriter};
 use rlshap_nn::{Adam, Grads, Mlp};
 use rlshap_sim::{Env, EnvConfig};
+use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The previous format (positional `counters`/`scalars` tensors, RNG packed by hand).
+const CHECKPOINT_FORMAT_V1: &str = "rlshap-ddpg-checkpoint-v1";
+
+/// A run's state apart from its tensors and configuration, by name.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RunState {
+    pub seed: u64,
+    /// Environment steps taken.
+    pub step: u64,
+    /// Training episodes completed.
+    pub episodes: u64,
+    /// Environment resets so far (the environment is rebuilt by replaying them).
+    pub resets: u64,
+    pub replay_head: usize,
+    pub replay_len: usize,
+    /// Adam step counts of the actor and the critic.
+    pub actor_adam_steps: u64,
+    pub critic_adam_steps: u64,
+    /// The run's one random stream (seed, stream and word position).
+    pub rng: ChaCha8Rng,
+    /// The current episode's actions (replayed after the resets).
+    pub episode_actions: Vec<f64>,
+    /// The observation they lead to (checked after the replay).
+    pub obs_raw: [f64; 8],
+    pub episode_return: f64,
+    /// The OU noise's state (unused with Gaussian noise).
+    pub noise_state: f64,
+    pub recent_returns: Vec<f64>,
+    /// Sums of critic loss and actor loss, and the number of updates, since the last
+    /// evaluation.
+    pub stat_sums: [f64; 3],
+    pub elapsed_s: f64,
+    pub curve: Vec<CurvePoint>,
+    /// Step and evaluation of the best actor (its weights are the `best.*` tensors).
+    pub best: Option<BestInfo>,
+}
+
+/// Which actor was best, and how it did.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct BestInfo {
+    pub step: u64,
+    pub eval_mean_return: f64,
+}
 
 impl Trainer {
     /// Writes everything needed to continue the run exactly: networks, targets, Adam state,
@@ -38,7 +90,6 @@ impl Trainer {
         put_grads(&mut w, "critic_opt.v", &a.critic_opt.v, &a.critic);
         if let Some(b) = &self.best {
             put_mlp(&mut w, "best", &b.actor);
-            w.f64("best.info", &[2], &[b.step as f64, b.eval_mean_return]);
         }
         let rb = &self.buffer;
         w.f32("replay.obs", &[rb.len, OBS_DIM], &rb.obs);
@@ -46,59 +97,34 @@ impl Trainer {
         w.f32("replay.act", &[rb.len], &rb.act);
         w.f32("replay.rew", &[rb.len], &rb.rew);
         w.f32("replay.done", &[rb.len], &rb.done);
-        let seed = self.rng.get_seed();
-        let mut rs = [0u64; 7];
-        for (i, c) in seed.chunks_exact(8).enumerate() {
-            let mut b = [0u8; 8];
-            b.copy_from_slice(c);
-            rs[i] = u64::from_le_bytes(b);
-        }
-        rs[4] = self.rng.get_stream();
-        let wp = self.rng.get_word_pos();
-        rs[5] = wp as u64;
-        rs[6] = (wp >> 64) as u64;
-        w.u64("rng.state", &[7], &rs);
-        w.u64(
-            "counters",
-            &[8],
-            &[
-                self.step,
-                self.episodes,
-                self.resets,
-                rb.head as u64,
-                rb.len as u64,
-                a.actor_opt.t,
-                a.critic_opt.t,
-                self.curve.len() as u64,
-            ],
-        );
-        w.f64(
-            "env.episode_actions",
-            &[self.episode_actions.len()],
-            &self.episode_actions,
-        );
-        w.f64("env.obs_raw", &[8], &self.obs.raw);
-        let rr: Vec<f64> = self.recent_returns.iter().copied().collect();
-        w.f64("train.recent_returns", &[rr.len()], &rr);
-        w.f64(
-            "train.scalars",
-            &[6],
-            &[
-                self.episode_return,
-                self.noise.state,
-                self.stat_sums[0],
-                self.stat_sums[1],
-                self.stat_sums[2],
-                self.elapsed_s,
-            ],
-        );
+        let state = RunState {
+            seed: self.seed,
+            step: self.step,
+            episodes: self.episodes,
+            resets: self.resets,
+            replay_head: rb.head,
+            replay_len: rb.len,
+            actor_adam_steps: a.actor_opt.t,
+            critic_adam_steps: a.critic_opt.t,
+            rng: self.rng.clone(),
+            episode_actions: self.episode_actions.clone(),
+            obs_raw: self.obs.raw,
+            episode_return: self.episode_return,
+            noise_state: self.noise.state,
+            recent_returns: self.recent_returns.iter().copied().collect(),
+            stat_sums: self.stat_sums,
+            elapsed_s: self.elapsed_s,
+            curve: self.curve.clone(),
+            best: self.best.as_ref().map(|b| BestInfo {
+                step: b.step,
+                eval_mean_return: b.eval_mean_return,
+            }),
+        };
         w.metadata.insert("format".into(), CHECKPOINT_FORMAT.into());
         w.metadata.insert("config".into(), self.cfg.to_toml());
-        w.metadata.insert("seed".into(), self.seed.to_string());
-        w.metadata.insert("step".into(), self.step.to_string());
         w.metadata.insert(
-            "curve".into(),
-            serde_json::to_string(&self.curve).map_err(|e| err(CheckpointProblem::Curve(e)))?,
+            "state".into(),
+            serde_json::to_string(&state).map_err(|e| err(CheckpointProblem::State(e)))?,
         );
         let bytes = w.serialize().map_err(|e| err(e.into()))?;
         rlshap_nn::model::write_atomic(path, &bytes).map_err(|e| err(e.into()))
@@ -110,43 +136,49 @@ impl Trainer {
             path: path.to_path_buf(),
             problem,
         };
+        let invalid = |m: String| err(CheckpointProblem::Invalid(m));
         let bytes = std::fs::read(path).map_err(|e| err(e.into()))?;
         let r = TensorReader::parse(&bytes).map_err(|e| err(e.into()))?;
         let meta = |k: &str| {
-            r.metadata.get(k).cloned().ok_or_else(|| {
-                err(CheckpointProblem::Invalid(format!(
-                    "metadata key '{k}' is missing"
-                )))
-            })
+            r.metadata
+                .get(k)
+                .cloned()
+                .ok_or_else(|| invalid(format!("metadata key '{k}' is missing")))
         };
         let fmt = meta("format")?;
+        if fmt == CHECKPOINT_FORMAT_V1 {
+            return Err(invalid(format!(
+                "a checkpoint of an older version ({CHECKPOINT_FORMAT_V1}); this version reads \
+                 {CHECKPOINT_FORMAT}: start the run again"
+            )));
+        }
         if fmt != CHECKPOINT_FORMAT {
-            return Err(err(CheckpointProblem::Invalid(format!(
+            return Err(invalid(format!(
                 "format '{fmt}' is not a training checkpoint ({CHECKPOINT_FORMAT})"
-            ))));
+            )));
         }
         let cfg =
             Config::from_toml(&meta("config")?).map_err(|e| err(CheckpointProblem::Config(e)))?;
-        let seed: u64 = meta("seed")?
-            .parse()
-            .map_err(|e| err(CheckpointProblem::Seed(e)))?;
+        let st: RunState =
+            serde_json::from_str(&meta("state")?).map_err(|e| err(CheckpointProblem::State(e)))?;
         // Shapes come from a fresh agent built from the config.
         let mut tmp_rng = ChaCha8Rng::seed_from_u64(0);
         let fresh = Agent::new(OBS_DIM, &cfg.agent, &mut tmp_rng);
-        let actor = get_mlp(&r, "actor", &fresh.actor).map_err(|e| err(e.into()))?;
-        let critic = get_mlp(&r, "critic", &fresh.critic).map_err(|e| err(e.into()))?;
-        let actor_target = get_mlp(&r, "actor_target", &fresh.actor).map_err(|e| err(e.into()))?;
-        let critic_target =
-            get_mlp(&r, "critic_target", &fresh.critic).map_err(|e| err(e.into()))?;
-        let c = r.u64("counters", Some(&[8])).map_err(|e| err(e.into()))?.1;
+        let mlp = |name: &str, like: &Mlp<f32>| get_mlp(&r, name, like).map_err(|e| err(e.into()));
+        let actor = mlp("actor", &fresh.actor)?;
+        let critic = mlp("critic", &fresh.critic)?;
+        let actor_target = mlp("actor_target", &fresh.actor)?;
+        let critic_target = mlp("critic_target", &fresh.critic)?;
+        let grads =
+            |name: &str, like: &Mlp<f32>| get_grads(&r, name, like).map_err(|e| err(e.into()));
         let mut ao = Adam::new(&actor, cfg.agent.actor_lr);
-        ao.m = get_grads(&r, "actor_opt.m", &actor).map_err(|e| err(e.into()))?;
-        ao.v = get_grads(&r, "actor_opt.v", &actor).map_err(|e| err(e.into()))?;
-        ao.t = c[5];
+        ao.m = grads("actor_opt.m", &actor)?;
+        ao.v = grads("actor_opt.v", &actor)?;
+        ao.t = st.actor_adam_steps;
         let mut co = Adam::new(&critic, cfg.agent.critic_lr);
-        co.m = get_grads(&r, "critic_opt.m", &critic).map_err(|e| err(e.into()))?;
-        co.v = get_grads(&r, "critic_opt.v", &critic).map_err(|e| err(e.into()))?;
-        co.t = c[6];
+        co.m = grads("critic_opt.m", &critic)?;
+        co.v = grads("critic_opt.v", &critic)?;
+        co.t = st.critic_adam_steps;
         let agent = Agent::from_parts(
             OBS_DIM,
             &cfg.agent,
@@ -157,104 +189,64 @@ impl Trainer {
             Some((ao, co)),
         );
         if !agent.is_finite() {
-            return Err(err(CheckpointProblem::Invalid(
-                "networks contain NaN or infinity".into(),
+            return Err(invalid("networks contain NaN or infinity".into()));
+        }
+
+        let mut t = Trainer::with_agent(cfg, st.seed, agent, st.rng);
+        let (len, head) = (st.replay_len, st.replay_head);
+        if len > t.buffer.capacity || head >= t.buffer.capacity.max(1) {
+            return Err(invalid(format!(
+                "replay buffer counters {head}/{len} out of range"
             )));
         }
-        let rs = r.u64("rng.state", Some(&[7])).map_err(|e| err(e.into()))?.1;
-        let mut seed_bytes = [0u8; 32];
-        for i in 0..4 {
-            seed_bytes[i * 8..(i + 1) * 8].copy_from_slice(&rs[i].to_le_bytes());
-        }
-        let mut rng = ChaCha8Rng::from_seed(seed_bytes);
-        rng.set_stream(rs[4]);
-        rng.set_word_pos((rs[5] as u128) | ((rs[6] as u128) << 64));
-
-        let mut t = Trainer::with_agent(cfg, seed, agent, rng);
-        let (len, head) = (c[4] as usize, c[3] as usize);
-        if len > t.buffer.capacity || head >= t.buffer.capacity.max(1) {
-            return Err(err(CheckpointProblem::Invalid(format!(
-                "replay buffer counters {head}/{len} out of range"
-            ))));
-        }
+        let f32s = |name: &str, shape: &[usize]| {
+            r.f32(name, Some(shape))
+                .map(|(_, v)| v)
+                .map_err(|e| err(e.into()))
+        };
         let rb = &mut t.buffer;
-        rb.obs = r
-            .f32("replay.obs", Some(&[len, OBS_DIM]))
-            .map_err(|e| err(e.into()))?
-            .1;
-        rb.next_obs = r
-            .f32("replay.next_obs", Some(&[len, OBS_DIM]))
-            .map_err(|e| err(e.into()))?
-            .1;
-        rb.act = r
-            .f32("replay.act", Some(&[len]))
-            .map_err(|e| err(e.into()))?
-            .1;
-        rb.rew = r
-            .f32("replay.rew", Some(&[len]))
-            .map_err(|e| err(e.into()))?
-            .1;
-        rb.done = r
-            .f32("replay.done", Some(&[len]))
-            .map_err(|e| err(e.into()))?
-            .1;
+        rb.obs = f32s("replay.obs", &[len, OBS_DIM])?;
+        rb.next_obs = f32s("replay.next_obs", &[len, OBS_DIM])?;
+        rb.act = f32s("replay.act", &[len])?;
+        rb.rew = f32s("replay.rew", &[len])?;
+        rb.done = f32s("replay.done", &[len])?;
         rb.len = len;
         rb.head = head;
-        t.step = c[0];
-        t.episodes = c[1];
+        t.step = st.step;
+        t.episodes = st.episodes;
         // Rebuild the environment: the same resets, then the current episode's actions.
-        let resets = c[2];
-        let actions = r
-            .f64("env.episode_actions", None)
-            .map_err(|e| err(e.into()))?
-            .1;
-        let mut env = Env::random(seed, EnvConfig::default());
+        let mut env = Env::random(st.seed, EnvConfig::default());
         let mut obs = env.reset();
-        for _ in 1..resets {
+        for _ in 1..st.resets {
             obs = env.reset();
         }
-        for &a in &actions {
+        for &a in &st.episode_actions {
             obs = env.step(a).obs;
         }
-        let stored = r
-            .f64("env.obs_raw", Some(&[8]))
-            .map_err(|e| err(e.into()))?
-            .1;
-        if stored.as_slice() != obs.raw.as_slice() {
-            return Err(err(CheckpointProblem::Invalid(
+        if st.obs_raw != obs.raw {
+            return Err(invalid(
                 "environment replay does not reproduce the stored state".into(),
-            )));
+            ));
         }
         t.env = env;
         t.obs = obs;
         normalize(&t.obs, &mut t.obs_norm);
-        t.resets = resets;
-        t.episode_actions = actions;
-        t.recent_returns = r
-            .f64("train.recent_returns", None)
-            .map_err(|e| err(e.into()))?
-            .1
-            .into_iter()
-            .collect();
-        let sc = r
-            .f64("train.scalars", Some(&[6]))
-            .map_err(|e| err(e.into()))?
-            .1;
-        t.episode_return = sc[0];
+        t.resets = st.resets;
+        t.episode_actions = st.episode_actions;
+        t.recent_returns = st.recent_returns.into_iter().collect();
+        t.episode_return = st.episode_return;
         t.noise = Noise::new(t.cfg.noise.kind, t.cfg.noise.theta);
         if t.cfg.noise.kind == NoiseKind::Ou {
-            t.noise.state = sc[1];
+            t.noise.state = st.noise_state;
         }
-        t.stat_sums = [sc[2], sc[3], sc[4]];
-        t.elapsed_s = sc[5];
-        t.curve =
-            serde_json::from_str(&meta("curve")?).map_err(|e| err(CheckpointProblem::Curve(e)))?;
-        if r.has("best.info") {
-            let info = r.f64("best.info", Some(&[2])).map_err(|e| err(e.into()))?.1;
+        t.stat_sums = st.stat_sums;
+        t.elapsed_s = st.elapsed_s;
+        t.curve = st.curve;
+        if let Some(b) = st.best {
             t.best = Some(Best {
-                step: info[0] as u64,
-                eval_mean_return: info[1],
-                actor: get_mlp(&r, "best", &t.agent.actor).map_err(|e| err(e.into()))?,
+                step: b.step,
+                eval_mean_return: b.eval_mean_return,
+                actor: mlp("best", &t.agent.actor)?,
             });
         }
         Ok(t)
