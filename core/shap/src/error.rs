@@ -43,6 +43,8 @@ pub enum ShapError {
     Singular,
     #[error("could not start the worker threads: {0}")]
     ThreadPool(String),
-    #[error("unknown method '{0}' (expected exact, kernel, deep or baseline)")]
+    #[error("unknown method '{0}' (expected exact, kernel, deep, baseline or amortized)")]
     UnknownMethod(String),
+    #[error("the {0} method needs its trained file (built by `rlshap amortize`)")]
+    NeedsTrainedModel(&'static str),
 }

@@ -113,6 +113,9 @@ pub enum Method {
     Deep,
     /// Exact Shapley values against one reference state (the background mean).
     Baseline,
+    /// A small network trained on exact values of the states the actor visits, projected for
+    /// additivity, exact outside its training range (`rlshap-fidelity`; needs its trained file).
+    Amortized,
 }
 
 /// Arithmetic precision of the network evaluations of an explainer.
@@ -127,6 +130,8 @@ pub enum Precision {
 }
 
 impl Method {
+    /// The methods [`build_explainer`] builds from a network and a background alone
+    /// ([`Method::Amortized`] also needs its trained file).
     pub const ALL: [Method; 4] = [
         Method::Exact,
         Method::Kernel,
@@ -140,6 +145,7 @@ impl Method {
             Method::Kernel => "kernel",
             Method::Deep => "deep",
             Method::Baseline => "baseline",
+            Method::Amortized => "amortized",
         }
     }
 }
@@ -149,6 +155,7 @@ impl std::str::FromStr for Method {
     fn from_str(s: &str) -> Result<Self, ShapError> {
         Method::ALL
             .into_iter()
+            .chain([Method::Amortized])
             .find(|m| m.name() == s)
             .ok_or_else(|| ShapError::UnknownMethod(s.to_string()))
     }
@@ -195,6 +202,7 @@ pub fn build_explainer<T: Scalar>(
             )
         }
         Method::Deep => Box::new(DeepExplainer::new(net, bg)?),
+        Method::Amortized => return Err(ShapError::NeedsTrainedModel(method.name())),
     })
 }
 

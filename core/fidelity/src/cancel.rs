@@ -1,0 +1,62 @@
+//! DeepSHAP's cancellation warning: a per-step check, from the explanation alone, that flags
+//! states where the rescale rule has produced large attributions of opposite sign that cancel
+//! to the right sum (additivity holds, so an additivity check cannot see it).
+//!
+//! The score is the *cancelled mass* `Σ|φ_i| − |Σφ_i|` in action units: 0 when all values share
+//! a sign, twice the opposing mass otherwise. At the shipped actor's state 342 of the paper
+//! route (v = 11.56 m/s, limit 11.11 m/s, prev_acceleration −3.0) DeepSHAP gives velocity
+//! +9.25 and current limit −10.08: a cancelled mass of ≈ 18.7, where exact values cancel
+//! ≈ 0.2. The threshold [`CANCELLATION_WARN`] was chosen by measurement against exact values
+//! (README, "Fidelity").
+
+use rlshap_shap::Explanation;
+
+/// Cancelled mass above which a DeepSHAP explanation is flagged.
+pub const CANCELLATION_WARN: f64 = 0.2;
+
+/// `Σ|φ_i| − |Σφ_i|`.
+pub fn cancelled_mass(phi: &[f64]) -> f64 {
+    let abs: f64 = phi.iter().map(|v| v.abs()).sum();
+    let sum: f64 = phi.iter().sum();
+    (abs - sum.abs()).max(0.0)
+}
+
+/// The warning for one explanation, or `None`: names the largest positive and negative values.
+pub fn check(e: &Explanation, names: &[String]) -> Option<String> {
+    let c = cancelled_mass(&e.phi);
+    if c.is_nan() || c <= CANCELLATION_WARN {
+        return None;
+    }
+    let pick = |pos: bool| {
+        e.phi
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| if pos { **v > 0.0 } else { **v < 0.0 })
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+            .map(|(i, v)| {
+                format!(
+                    "{} {v:+.3}",
+                    names.get(i).map_or("?", String::as_str)
+                )
+            })
+            .unwrap_or_default()
+    };
+    Some(format!(
+        "attributions cancel: {} against {} (cancelled mass {c:.3} > {CANCELLATION_WARN}); \
+         DeepSHAP is likely far from exact here",
+        pick(true),
+        pick(false)
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mass_of_same_and_opposite_signs() {
+        assert_eq!(cancelled_mass(&[0.1, 0.2, 0.0]), 0.0);
+        assert!((cancelled_mass(&[1.0, -0.75, 0.1]) - 1.5).abs() < 1e-12);
+        assert_eq!(cancelled_mass(&[]), 0.0);
+    }
+}
