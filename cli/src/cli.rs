@@ -18,6 +18,9 @@ pub enum Command {
     Rollout(crate::commands::rollout::RolloutArgs),
     /// Explain the actor's action in every state of a CSV with SHAP values.
     Explain(crate::commands::explain::ExplainArgs),
+    /// Build the amortized explainer of an actor: a small network trained on exact SHAP
+    /// values of the states it visits on seeded random tracks, checked on held-out tracks.
+    Amortize(crate::commands::amortize::AmortizeArgs),
     /// Run a ROS 2 YAML launch file without ROS (spawn the nodes, prefix their logs, stop cleanly).
     Launch(crate::commands::launch::LaunchArgs),
     /// Internal: the watcher `rlshap launch` starts so that no child outlives it.
@@ -51,6 +54,7 @@ impl Command {
         match self {
             Command::Rollout(_) => "rollout",
             Command::Explain(_) => "explain",
+            Command::Amortize(_) => "amortize",
             Command::Launch(_) => "launch",
             Command::LaunchGuard => "launch-guard",
             Command::Bag(_) => "bag",

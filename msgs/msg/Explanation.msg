@@ -3,7 +3,7 @@
 std_msgs/Header header
 uint32 episode
 uint32 step
-string method                       # exact | kernel | deep | baseline
+string method                       # exact | kernel | deep | baseline | amortized
 string model_id
 string[] feature_names              # in the model's input order
 float64[] feature_values            # raw physical values
@@ -16,9 +16,14 @@ float64 additivity_residual         # base_value + sum(shap_values) - model_outp
 uint32 background_size
 float64 compute_time_ms             # wall time of the explanation
 # What to make of this explanation: bit flags, 0 = nothing to note. A new condition takes the
-# next free bit (2, 4, ...), e.g. a later "low fidelity" flag.
+# next free bit (8, 16, ...).
 uint8 STATUS_OK = 0
 # The state is plausible but outside the model's training bounds: the explanation extrapolates.
 uint8 STATUS_OUTSIDE_TRAINING_RANGE = 1
+# The values are known or likely to be far from exact Shapley values (DeepSHAP's attributions
+# cancel, or the audit measured a gap above its threshold).
+uint8 STATUS_LOW_FIDELITY = 2
+# This step was also explained exactly beside the fast method; the gap is in status_detail.
+uint8 STATUS_AUDITED = 4
 uint8 status
 string status_detail                # why, e.g. "outside the training range: velocity = 41.2 m/s"; "" when OK

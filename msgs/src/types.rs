@@ -147,7 +147,8 @@ pub struct Explanation {
     pub additivity_residual: f64,
     pub background_size: u32,
     pub compute_time_ms: f64,
-    /// Bit flags ([`Explanation::STATUS_OK`], [`Explanation::STATUS_OUTSIDE_TRAINING_RANGE`]).
+    /// Bit flags ([`Explanation::STATUS_OK`], [`Explanation::STATUS_OUTSIDE_TRAINING_RANGE`],
+    /// [`Explanation::STATUS_LOW_FIDELITY`], [`Explanation::STATUS_AUDITED`]).
     pub status: u8,
     /// Why `status` is not OK, one line; empty when OK.
     pub status_detail: String,
@@ -159,6 +160,11 @@ impl Explanation {
     /// The state is plausible but outside the model's training bounds: the explanation
     /// extrapolates.
     pub const STATUS_OUTSIDE_TRAINING_RANGE: u8 = 1;
+    /// The values are known or likely to be far from exact Shapley values: DeepSHAP's
+    /// attributions cancel, or the audit measured a gap above its threshold.
+    pub const STATUS_LOW_FIDELITY: u8 = 2;
+    /// This step was also explained exactly (the audit); the gap is in `status_detail`.
+    pub const STATUS_AUDITED: u8 = 4;
 
     /// Decodes a CDR payload, also one recorded before `status` and `status_detail` existed
     /// (then the status is OK and the detail empty).

@@ -6,7 +6,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 use rlshap_nn::model::ActorModel;
 use rlshap_shap::states::{parse_states_csv, FeatureColumn, StatesTable};
-use rlshap_shap::{build_actor_explainer, BackgroundSet, Explanation, Method, Options};
+use rlshap_fidelity::{build_explainer, compare, AmortizedModel};
+use rlshap_shap::{BackgroundSet, Explanation, Method, Options};
 use rlshap_sim::Feature;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -25,9 +26,26 @@ pub struct ExplainArgs {
     /// f32 range (the actor's precision); a non-finite result is an error naming the row.
     #[arg(long, value_name = "FILE.csv")]
     pub states: PathBuf,
-    /// exact | kernel | deep | baseline (baseline: against the background's weighted mean).
+    /// exact | kernel | deep | baseline | amortized (baseline: against the background's
+    /// weighted mean; amortized: the network trained by `rlshap amortize`, see --amortized).
     #[arg(long, value_name = "METHOD", default_value = "exact")]
     pub method: String,
+    /// Also explain every state with METHOD (normally exact) on the same background and print
+    /// the fidelity table of --method against it to standard error: per-feature mean/max
+    /// |Δφ|, sign agreement, top-feature and rank agreement, the worst states.
+    #[arg(long, value_name = "METHOD")]
+    pub compare: Option<String>,
+    /// With --compare: also write the table as JSON.
+    #[arg(long, value_name = "FILE.json", requires = "compare")]
+    pub compare_json: Option<PathBuf>,
+    /// With --compare: how many of the worst states to list.
+    #[arg(long, value_name = "N", default_value_t = 5, requires = "compare")]
+    pub worst: usize,
+    /// The amortized explainer's file [default: beside the model,
+    /// `<model stem>.amortized.safetensors`]; it must have been built for this actor and
+    /// background.
+    #[arg(long, value_name = "FILE")]
+    pub amortized: Option<PathBuf>,
     /// Background states, same formats (a features CSV may have a `weight` column).
     /// Default: the model file's stored background, else the explained states themselves.
     #[arg(long, value_name = "FILE.csv")]
@@ -84,6 +102,12 @@ fn normalized(model: &ActorModel, raw: &[f64]) -> Vec<f64> {
 pub fn run(a: ExplainArgs) -> Result<()> {
     // Check every input before computing anything.
     let method: Method = a.method.parse().map_err(input)?;
+    let reference: Option<Method> = a
+        .compare
+        .as_deref()
+        .map(str::parse)
+        .transpose()
+        .map_err(input)?;
     if a.kmeans == Some(0) {
         return Err(input("--kmeans 0: K must be at least 1"));
     }
@@ -160,14 +184,25 @@ pub fn run(a: ExplainArgs) -> Result<()> {
         parallel_coalitions: n < threads,
     };
     let per_state = threads > 1 && n >= threads;
-    let start = Instant::now();
-    let explanations: Vec<Explanation> = rlshap_shap::with_threads(Some(threads), || {
-        build_actor_explainer(method, &model.actor, a.precision, &bg, &opts)?
-            .explain_many(&xs, per_state)
-    })
-    .map_err(input)?
-    .map_err(input)?;
-    let secs = start.elapsed().as_secs_f64();
+    let amortized = if method == Method::Amortized || reference == Some(Method::Amortized) {
+        let path = a
+            .amortized
+            .clone()
+            .unwrap_or_else(|| rlshap_fidelity::amortized_path(&a.model));
+        Some(AmortizedModel::load(&path).map_err(input)?)
+    } else {
+        None
+    };
+    let run_method = |method: Method| -> Result<(Vec<Explanation>, f64)> {
+        let explainer = build_explainer(method, &model, a.precision, &bg, &opts, amortized.as_ref())
+            .map_err(|e| input(format!("{}: {e}", a.model.display())))?;
+        let start = Instant::now();
+        let ex = rlshap_shap::with_threads(Some(threads), || explainer.explain_many(&xs, per_state))
+            .map_err(input)?
+            .map_err(input)?;
+        Ok((ex, start.elapsed().as_secs_f64()))
+    };
+    let (explanations, secs) = run_method(method)?;
 
     let csv = to_csv(&model.feature_names, &states, &explanations);
     if let Some((row, col, v)) = crate::io::first_non_finite(&csv) {
@@ -198,6 +233,33 @@ pub fn run(a: ExplainArgs) -> Result<()> {
         secs,
         secs * 1e3 / n.max(1) as f64,
     );
+    if let Some(reference) = reference {
+        let (ref_ex, ref_secs) = run_method(reference)?;
+        let table = compare(&model.feature_names, &ref_ex, &explanations, a.worst)
+            .map_err(|e| input(format!("{}: {e}", a.states.display())))?;
+        eprint!("{}", table.to_text(method.name(), reference.name()));
+        eprintln!(
+            "time per state: {method} {:.3} ms, {reference} {:.3} ms ({threads} threads)",
+            secs * 1e3 / n.max(1) as f64,
+            ref_secs * 1e3 / n.max(1) as f64
+        );
+        if let Some(path) = &a.compare_json {
+            let mut v = serde_json::to_value(&table)?;
+            if let Some(o) = v.as_object_mut() {
+                o.insert("method".into(), method.name().into());
+                o.insert("reference".into(), reference.name().into());
+                o.insert("model_id".into(), model.model_id().into());
+                o.insert("background_size".into(), bg.len().into());
+                o.insert("ms_per_state".into(), (secs * 1e3 / n.max(1) as f64).into());
+                o.insert(
+                    "reference_ms_per_state".into(),
+                    (ref_secs * 1e3 / n.max(1) as f64).into(),
+                );
+                o.insert("threads".into(), threads.into());
+            }
+            write_atomic(path, serde_json::to_string_pretty(&v)?.as_bytes())?;
+        }
+    }
     Ok(())
 }
 

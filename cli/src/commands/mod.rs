@@ -1,3 +1,4 @@
+pub mod amortize;
 pub mod bag;
 pub mod eval;
 pub mod explain;
@@ -16,6 +17,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Rollout(a) => rollout::run(a),
         Command::Explain(a) => explain::run(a),
+        Command::Amortize(a) => amortize::run(a),
         Command::Msgs(a) => msgs::run(a),
         Command::Launch(a) => launch::run(a),
         Command::LaunchGuard => launch::guard(),

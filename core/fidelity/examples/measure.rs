@@ -244,8 +244,20 @@ fn train(actor: &str, a: &[String]) {
     let m = model.n_inputs();
     let mut data = TrainingSet { states: vec![], exact: vec![] };
     for set in a[0].split(',') {
+        // `kmK/SET`: targets against a K-centroid k-means summary of the background.
+        let (set, km) = match set.split_once('/') {
+            Some((k, rest)) => (rest, Some(k.trim_start_matches("km").parse::<usize>().expect("kmK"))),
+            None => (set, None),
+        };
         let xs = states(actor, &model, set);
-        let ex = exact_cached(actor, set, &model, &bg, &xs);
+        let ex = match km {
+            None => exact_cached(actor, set, &model, &bg, &xs),
+            Some(k) => {
+                let bk = bg.kmeans(k, true, 0).expect("km");
+                let tag = format!("{set}_km{k}");
+                exact_cached(actor, &tag, &model, &bk, &xs)
+            }
+        };
         eprintln!("train set {set}: {} states", ex.len());
         data.states.extend(xs);
         data.exact.extend(ex);

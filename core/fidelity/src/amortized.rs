@@ -127,6 +127,9 @@ impl AmortizedModel {
         let mut masks = Vec::with_capacity(n * m);
         let mut residual = Vec::with_capacity(n);
         let (mut lo, mut hi) = (vec![f64::INFINITY; m], vec![f64::NEG_INFINITY; m]);
+        // The projection targets f(x) − φ0 of this background (the targets may come from a
+        // summary of it, whose base value differs slightly).
+        let base = base_value(actor, bg);
         for (x, e) in data.states.chunks_exact(m).zip(&data.exact) {
             if e.phi.len() != m {
                 return Err(format!("an explanation with {} values", e.phi.len()));
@@ -139,7 +142,7 @@ impl AmortizedModel {
                 mask[i] = true;
             }
             masks.extend(mask);
-            residual.push(e.fx - e.base_value);
+            residual.push(e.fx - base);
             for i in 0..m {
                 lo[i] = lo[i].min(x[i]);
                 hi[i] = hi[i].max(x[i]);
@@ -430,18 +433,7 @@ impl<T: Scalar> AmortizedExplainer<T> {
         } else {
             None
         };
-        let outs = actor.forward_batch(
-            &bg.rows()
-                .iter()
-                .map(|&v| T::from_f64_lossy(v))
-                .collect::<Vec<_>>(),
-            bg.len(),
-        );
-        let base = outs
-            .iter()
-            .zip(bg.weights())
-            .map(|(o, w)| o.to_f64() * w)
-            .sum();
+        let base = base_value(actor, bg);
         Ok(AmortizedExplainer {
             actor: actor.clone(),
             model,
@@ -493,6 +485,17 @@ impl<T: Scalar> AmortizedExplainer<T> {
         }
         (phi, spread, fx)
     }
+}
+
+/// `φ0 = Σ_b w_b f(b)`.
+pub fn base_value<T: Scalar>(actor: &Mlp<T>, bg: &BackgroundSet) -> f64 {
+    let rows: Vec<T> = bg.rows().iter().map(|&v| T::from_f64_lossy(v)).collect();
+    actor
+        .forward_batch(&rows, bg.len())
+        .iter()
+        .zip(bg.weights())
+        .map(|(o, w)| o.to_f64() * w)
+        .sum()
 }
 
 /// The actor's output `f(x)` and the network input `[x, f(x), z(x)/4]` (f32).

@@ -25,6 +25,10 @@ pub struct BuildSpec {
     pub members: usize,
     /// Exact fallback above this disagreement of the members.
     pub disagreement_max: Option<f64>,
+    /// Training targets against a K-centroid k-means summary of the background (seed 0)
+    /// instead of the background itself: far cheaper for a large background (the paper
+    /// actor's 844 rows); the explainer still projects onto the full background's base value.
+    pub target_kmeans: Option<usize>,
 }
 
 impl Default for BuildSpec {
@@ -37,7 +41,8 @@ impl Default for BuildSpec {
             every: 3,
             train: TrainConfig::default(),
             members: 2,
-            disagreement_max: Some(0.05),
+            disagreement_max: None,
+            target_kmeans: None,
         }
     }
 }
@@ -94,8 +99,15 @@ pub fn build(
 ) -> Result<AmortizedModel, String> {
     let states = training_states(model, spec)?;
     let n = states.len() / model.n_inputs();
-    progress(&format!("{n} training states; exact values (K = {})", bg.len()));
-    let exact = exact_values(model, bg, &states)?;
+    let target_bg = match spec.target_kmeans {
+        Some(k) => bg.kmeans(k, true, 0).map_err(|e| format!("--target-kmeans {k}: {e}"))?,
+        None => bg.clone(),
+    };
+    progress(&format!(
+        "{n} training states; exact values (K = {})",
+        target_bg.len()
+    ));
+    let exact = exact_values(model, &target_bg, &states)?;
     let data = TrainingSet { states, exact };
     progress(&format!("training: {}", spec.train.describe()));
     let (mut am, rep) = AmortizedModel::train(
@@ -119,9 +131,15 @@ pub fn build(
     am.metadata
         .insert("background_size".into(), bg.len().to_string());
     am.metadata.insert(
-        "exact_reference".into(),
-        "rlshap exact (interventional, all coalitions), f32 network".into(),
+        "targets".into(),
+        match spec.target_kmeans {
+            None => "rlshap exact (interventional, all coalitions) against the background, f32 network".into(),
+            Some(k) => format!(
+                "rlshap exact (interventional, all coalitions) against a {k}-centroid k-means summary of the background (seed 0), f32 network"
+            ),
+        },
     );
+    am.metadata.insert("members".into(), spec.members.to_string());
     am.metadata
         .insert("rlshap_version".into(), env!("CARGO_PKG_VERSION").into());
     am.metadata

@@ -7,6 +7,9 @@ use std::path::Path;
 /// Name of the embedded default actor.
 pub const EMBEDDED_NAME: &str = "ddpg_longicontrol.safetensors";
 const EMBEDDED: &[u8] = include_bytes!("../../../models/ddpg_longicontrol.safetensors");
+/// The embedded actor's amortized explainer (`rlshap amortize`, against its stored background).
+pub const EMBEDDED_AMORTIZED: &[u8] =
+    include_bytes!("../../../models/ddpg_longicontrol.amortized.safetensors");
 
 /// The paper authors' actor (8 inputs, no background), shipped as data in `models/`.
 pub fn paper_actor_path() -> std::path::PathBuf {

@@ -9,6 +9,7 @@
 //! (`--drain-timeout-s`) and only then exits.
 
 pub mod core;
+pub mod fidelity;
 pub mod pool;
 
 use crate::core::{Input, Job, Joined};
@@ -61,6 +62,18 @@ pub struct Args {
     /// Steps waiting to be explained at most; beyond, steps are dropped and counted.
     #[arg(long, default_value_t = 4096, value_parser = clap::value_parser!(u64).range(1..))]
     pub queue: u64,
+    /// The amortized explainer's file (`--method amortized`) [default: beside --model,
+    /// `<stem>.amortized.safetensors`; for the embedded actor, its embedded file].
+    #[arg(long)]
+    pub amortized: Option<String>,
+    /// Also explain this share of the steps exactly (every round(1/share)-th step by step
+    /// number) beside the method, publish the measured gap in /diagnostics and mark the
+    /// explanation (status AUDITED, and LOW_FIDELITY above --audit-max-gap); 0: off.
+    #[arg(long, default_value_t = 0.0)]
+    pub audit_share: f64,
+    /// Audit: max |Δφ| of a step above which the explanation is marked low fidelity.
+    #[arg(long, default_value_t = fidelity::DEFAULT_AUDIT_MAX_GAP)]
+    pub audit_max_gap: f64,
     /// On shutdown: keep explaining queued steps for at most this long (seconds).
     #[arg(long, default_value_t = 60.0)]
     pub drain_timeout_s: f64,
@@ -81,15 +94,47 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .filter(|p| !p.is_empty())
             .map(std::path::Path::new),
     )?;
-    let serial = build(
-        args.method,
-        &model,
-        &bg,
-        args.precision,
-        args.samples,
-        false,
-    )?;
-    let parallel = if args.parallel {
+    if !(args.audit_share.is_finite() && (0.0..=1.0).contains(&args.audit_share)) {
+        anyhow::bail!("--audit-share must be within [0, 1]");
+    }
+    if !(args.audit_max_gap.is_finite() && args.audit_max_gap >= 0.0) {
+        anyhow::bail!("--audit-max-gap must be a finite number ≥ 0");
+    }
+    let amortized = if args.method == Method::Amortized {
+        Some(load_amortized(&args, &model)?)
+    } else {
+        None
+    };
+    let serial = match &amortized {
+        Some(am) => rlshap_fidelity::build_explainer(
+            args.method,
+            &model,
+            args.precision,
+            &bg,
+            &rlshap_shap::Options::default(),
+            Some(am),
+        )
+        .map_err(|e| anyhow::anyhow!("amortized explainer: {e}"))?,
+        None => build(
+            args.method,
+            &model,
+            &bg,
+            args.precision,
+            args.samples,
+            false,
+        )?,
+    };
+    let audit = match fidelity::Audit::every_for_share(args.audit_share) {
+        Some(every) if args.method != Method::Exact => Some(fidelity::Audit {
+            every,
+            exact: build(Method::Exact, &model, &bg, args.precision, 0, false)?,
+            max_gap: args.audit_max_gap,
+        }),
+        _ => None,
+    };
+    let checks = fidelity::FidelityChecks::new(args.method == Method::Deep, audit);
+    let checks = checks.active().then(|| Arc::new(checks));
+    let parallel = if args.parallel && amortized.is_none() {
         Some(build(
             args.method,
             &model,
@@ -147,9 +192,11 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             failed: Arc::clone(&failed),
             drain: Duration::from_secs_f64(args.drain_timeout_s.max(0.0)),
             shutdown: shutdown.clone(),
+            checks: checks.clone(),
         },
         rx,
     )?;
+    let mut low_reported = 0u64;
 
     let (mut dropped, mut invalid, mut queued, mut outside) = (0u64, 0u64, 0u64, 0u64);
     let mut invalid_reported = 0u64;
@@ -189,6 +236,25 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
                 "out_of_order",
                 seqs.iter().map(|q| q.out_of_order).sum::<u64>(),
             );
+        if let Some(c) = &checks {
+            let f = c.stats();
+            d = d
+                .value("low_fidelity", f.low_fidelity)
+                .value("cancelling", f.cancelling)
+                .value("audited", f.audited)
+                .value("audit_gap_mean", format!("{:.4}", f.audit_gap_mean()))
+                .value("audit_gap_max", format!("{:.4}", f.audit_gap_max));
+            if f.low_fidelity > 0 {
+                d = d.level(
+                    DiagnosticStatus::WARN,
+                    format!(
+                        "{} explanations of low fidelity (latest: {})",
+                        f.low_fidelity,
+                        f.last_note.as_deref().unwrap_or("")
+                    ),
+                );
+            }
+        }
         if seqs.iter().any(StepSeq::faulty) {
             d = d.level(
                 DiagnosticStatus::WARN,
@@ -355,6 +421,20 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
                 last_stamp,
             );
         }
+        if let Some(c) = &checks {
+            let f = c.stats();
+            if f.low_fidelity > low_reported && last_diag.elapsed() >= Duration::from_secs(1) {
+                ros_log!(
+                    ros,
+                    LogLevel::Warn,
+                    "{} explanations of low fidelity so far ({} new; latest: {})",
+                    f.low_fidelity,
+                    f.low_fidelity - low_reported,
+                    f.last_note.as_deref().unwrap_or("")
+                );
+                low_reported = f.low_fidelity;
+            }
+        }
         if last_diag.elapsed() >= Duration::from_secs(1) {
             let counts = [
                 dropped,
@@ -380,6 +460,29 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
     for w in workers {
         let _ = w.join();
     }
+    if let Some(c) = &checks {
+        let f = c.stats();
+        if f.low_fidelity > low_reported {
+            ros_log!(
+                ros,
+                LogLevel::Warn,
+                "{} explanations of low fidelity ({} by DeepSHAP's cancellation check; latest: {})",
+                f.low_fidelity,
+                f.cancelling,
+                f.last_note.as_deref().unwrap_or("")
+            );
+        }
+        if f.audited > 0 {
+            ros_log!(
+                ros,
+                LogLevel::Info,
+                "audit: {} steps also explained exactly, max |Δφ| mean {:.4}, largest {:.4}",
+                f.audited,
+                f.audit_gap_mean(),
+                f.audit_gap_max
+            );
+        }
+    }
     ros_log!(
         ros,
         LogLevel::Info,
@@ -391,4 +494,27 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         seqs[2].missed
     );
     Ok(())
+}
+
+/// The amortized explainer's file: `--amortized`, else beside `--model`, else (the embedded
+/// actor) the embedded file.
+fn load_amortized(
+    args: &Args,
+    model: &rlshap_nn::ActorModel,
+) -> Result<rlshap_fidelity::AmortizedModel> {
+    let explicit = args.amortized.as_deref().filter(|p| !p.is_empty());
+    let from_model = args
+        .model
+        .as_deref()
+        .filter(|p| !p.is_empty())
+        .map(|p| rlshap_fidelity::amortized_path(std::path::Path::new(p)));
+    match (explicit, from_model) {
+        (Some(p), _) => rlshap_fidelity::AmortizedModel::load(std::path::Path::new(p)),
+        (None, Some(p)) => rlshap_fidelity::AmortizedModel::load(&p),
+        (None, None) => rlshap_fidelity::AmortizedModel::from_bytes(
+            rlshap_node::model::EMBEDDED_AMORTIZED,
+        )
+        .map_err(|e| format!("embedded amortized explainer of {}: {e}", model.model_id())),
+    }
+    .map_err(|e| anyhow::anyhow!("{e}"))
 }

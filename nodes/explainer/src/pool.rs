@@ -6,6 +6,7 @@
 //! both paths give bit-identical values, so a lockstep run stays deterministic.
 
 use crate::core::{explain, Job};
+use crate::fidelity::FidelityChecks;
 use rlshap_msgs::Explanation;
 use rlshap_nn::model::ActorModel;
 use rlshap_node::shutdown::Shutdown;
@@ -37,6 +38,8 @@ pub struct PoolConfig<P> {
     /// After shutdown is requested, queued steps are still explained for this long.
     pub drain: Duration,
     pub shutdown: Shutdown,
+    /// Fidelity checks applied to every explanation before it is published.
+    pub checks: Option<Arc<FidelityChecks>>,
 }
 
 /// The queue end and its sequence numbers (the order of taking is the queue order).
@@ -86,6 +89,7 @@ where
         alive: AtomicUsize::new(workers),
         drain: cfg.drain,
         shutdown: cfg.shutdown,
+        checks: cfg.checks,
         stop_at: Mutex::new(None),
     });
     (0..workers)
@@ -121,6 +125,7 @@ struct Shared {
     alive: AtomicUsize,
     drain: Duration,
     shutdown: Shutdown,
+    checks: Option<Arc<FidelityChecks>>,
     stop_at: Mutex<Option<Instant>>,
 }
 
@@ -184,7 +189,12 @@ where
         );
         shared.busy.fetch_sub(1, Ordering::SeqCst);
         let msg = match result {
-            Ok(m) => Some(m),
+            Ok(mut m) => {
+                if let Some(c) = &shared.checks {
+                    c.apply(&mut m);
+                }
+                Some(m)
+            }
             Err(e) => {
                 shared.failed.fetch_add(1, Ordering::Relaxed);
                 tracing::warn!("{e}");
@@ -276,6 +286,7 @@ mod tests {
                 failed: Arc::new(AtomicU64::new(0)),
                 drain: Duration::from_secs(60),
                 shutdown: Shutdown::manual(),
+                checks: None,
             },
             rx,
         )
