@@ -1,3 +1,5 @@
+//! One module per subcommand; [`run`] dispatches.
+
 pub mod amortize;
 pub mod bag;
 pub mod eval;
