@@ -21,7 +21,8 @@ pub fn route_from_bag(path: &Path) -> Result<Route> {
     let mut states: BTreeMap<(u32, u32), VehicleState> = BTreeMap::new();
     let mut limits: BTreeMap<(u32, u32), f64> = BTreeMap::new();
     let mut actions: BTreeMap<(u32, u32), f64> = BTreeMap::new();
-    let mut expl: BTreeMap<(u32, u32), Explanation> = BTreeMap::new();
+    // Per method (a bag may hold explanations of two explainers side by side).
+    let mut by_method: BTreeMap<String, BTreeMap<(u32, u32), Explanation>> = BTreeMap::new();
     let bad = |topic: &str, e: rlshap_msgs::MsgError| {
         input(format!(
             "{}: a message on {topic} does not decode: {e}",
@@ -44,11 +45,19 @@ pub fn route_from_bag(path: &Path) -> Result<Route> {
             }
             t if t == Explanation::TYPE_NAME => {
                 let e = Explanation::decode_cdr(&m.data).map_err(|e| bad(&m.topic, e))?;
-                expl.insert((e.episode, e.step), e);
+                by_method
+                    .entry(e.method.clone())
+                    .or_default()
+                    .insert((e.episode, e.step), e);
             }
             _ => {}
         }
     }
+    // The figures show one method: exact when the bag has it, else the first by name.
+    let expl = by_method
+        .remove("exact")
+        .or_else(|| by_method.values().next().cloned())
+        .unwrap_or_default();
     let Some(&(episode, _)) = states.keys().next() else {
         return Err(input(format!(
             "{}: the bag holds no vehicle states",
@@ -176,4 +185,30 @@ mod tests {
         std::fs::write(&junk, b"\x89MCAP0\r\ntruncated").unwrap();
         assert!(route_from_bag(&junk).is_err());
     }
+}
+
+/// Every explanation of a bag grouped by method, keyed by (episode, step) (later duplicates of
+/// a step replace earlier ones). Errors name the bag.
+pub fn explanations_by_method(
+    path: &Path,
+) -> Result<BTreeMap<String, BTreeMap<(u32, u32), Explanation>>> {
+    let bag = Bag::open(path).map_err(input)?;
+    let msgs = bag.messages().map_err(input)?;
+    let mut out: BTreeMap<String, BTreeMap<(u32, u32), Explanation>> = BTreeMap::new();
+    for m in msgs
+        .iter()
+        .filter(|m| m.type_name == Explanation::TYPE_NAME)
+    {
+        let e = Explanation::decode_cdr(&m.data).map_err(|e| {
+            input(format!(
+                "{}: a message on {} does not decode: {e}",
+                path.display(),
+                m.topic
+            ))
+        })?;
+        out.entry(e.method.clone())
+            .or_default()
+            .insert((e.episode, e.step), e);
+    }
+    Ok(out)
 }

@@ -111,24 +111,23 @@ pub fn run(a: AmortizeArgs) -> Result<()> {
     let threads = a.threads.map(|t| t as usize);
     let start = Instant::now();
     let mut am = rlshap_shap::with_threads(threads, || {
-        build(&model, &bg, &bg_source, &spec, &mut |msg| eprintln!("{msg}"))
+        build(&model, &bg, &bg_source, &spec, &mut |msg| {
+            eprintln!("{msg}")
+        })
     })
     .map_err(input)?
     .map_err(|e| input(format!("{}: {e}", a.model.display())))?;
     eprintln!("built in {:.1} s", start.elapsed().as_secs_f64());
-    am.metadata.insert("actor".into(), a.model.display().to_string());
+    am.metadata
+        .insert("actor".into(), a.model.display().to_string());
     am.metadata.insert(
         "command".into(),
         std::env::args().collect::<Vec<_>>().join(" "),
     );
     if a.check_tracks > 0 {
-        let raw = collect::random_tracks(
-            &model,
-            a.check_seed,
-            a.check_tracks,
-            a.check_every as usize,
-        )
-        .map_err(input)?;
+        let raw =
+            collect::random_tracks(&model, a.check_seed, a.check_tracks, a.check_every as usize)
+                .map_err(input)?;
         let xs = normalize(&model, &raw);
         let exact = rlshap_shap::with_threads(threads, || exact_values(&model, &bg, &xs))
             .map_err(input)?

@@ -4,9 +4,9 @@ use crate::error::input;
 use crate::io::{read, write_atomic};
 use anyhow::{Context, Result};
 use clap::Args;
+use rlshap_fidelity::{build_explainer, compare, AmortizedModel};
 use rlshap_nn::model::ActorModel;
 use rlshap_shap::states::{parse_states_csv, FeatureColumn, StatesTable};
-use rlshap_fidelity::{build_explainer, compare, AmortizedModel};
 use rlshap_shap::{BackgroundSet, Explanation, Method, Options};
 use rlshap_sim::Feature;
 use std::fmt::Write as _;
@@ -194,12 +194,14 @@ pub fn run(a: ExplainArgs) -> Result<()> {
         None
     };
     let run_method = |method: Method| -> Result<(Vec<Explanation>, f64)> {
-        let explainer = build_explainer(method, &model, a.precision, &bg, &opts, amortized.as_ref())
-            .map_err(|e| input(format!("{}: {e}", a.model.display())))?;
+        let explainer =
+            build_explainer(method, &model, a.precision, &bg, &opts, amortized.as_ref())
+                .map_err(|e| input(format!("{}: {e}", a.model.display())))?;
         let start = Instant::now();
-        let ex = rlshap_shap::with_threads(Some(threads), || explainer.explain_many(&xs, per_state))
-            .map_err(input)?
-            .map_err(input)?;
+        let ex =
+            rlshap_shap::with_threads(Some(threads), || explainer.explain_many(&xs, per_state))
+                .map_err(input)?
+                .map_err(input)?;
         Ok((ex, start.elapsed().as_secs_f64()))
     };
     let (explanations, secs) = run_method(method)?;

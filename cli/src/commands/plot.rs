@@ -138,6 +138,10 @@ pub fn run(a: PlotArgs) -> Result<()> {
         .with_context(|| format!("plotting {}", a.bag.display()))?;
     print!("{}", w.summary);
     println!();
+    if let Some(text) = method_fidelity(&a.bag, &a.out)? {
+        print!("{text}");
+        println!();
+    }
     for f in &w.files {
         tracing::info!("wrote {}", f.display());
     }
@@ -148,6 +152,54 @@ pub fn run(a: PlotArgs) -> Result<()> {
         route.steps[w.state].step
     );
     Ok(())
+}
+
+/// When the bag holds explanations of exact and of other methods: each other method's fidelity
+/// table against exact on the steps both explained, printed and written to `fidelity.txt` and
+/// `fidelity.json` in `out`.
+fn method_fidelity(bag: &Path, out: &Path) -> Result<Option<String>> {
+    let mut by = crate::bagread::explanations_by_method(bag)?;
+    let Some(exact) = by.remove("exact") else {
+        return Ok(None);
+    };
+    if by.is_empty() {
+        return Ok(None);
+    }
+    let mut text = String::new();
+    let mut json = serde_json::Map::new();
+    for (method, ex) in &by {
+        let (mut r, mut e) = (Vec::new(), Vec::new());
+        let mut names = Vec::new();
+        for (key, m) in ex {
+            let Some(x) = exact.get(key) else { continue };
+            if x.shap_values.len() != m.shap_values.len() {
+                continue;
+            }
+            names.clone_from(&m.feature_names);
+            let conv = |v: &rlshap_msgs::Explanation| rlshap_shap::Explanation {
+                base_value: v.base_value,
+                fx: v.model_output,
+                phi: v.shap_values.clone(),
+            };
+            r.push(conv(x));
+            e.push(conv(m));
+        }
+        if r.is_empty() {
+            continue;
+        }
+        let f = rlshap_fidelity::compare(&names, &r, &e, 5)
+            .map_err(|e| input(format!("{}: {e}", bag.display())))?;
+        text.push_str(&f.to_text(method, "exact"));
+        json.insert(method.clone(), serde_json::to_value(&f)?);
+    }
+    if json.is_empty() {
+        return Ok(None);
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    crate::io::write_atomic(&out.join("fidelity.txt"), text.as_bytes())?;
+    let body = serde_json::to_string_pretty(&serde_json::Value::Object(json))?;
+    crate::io::write_atomic(&out.join("fidelity.json"), (body + "\n").as_bytes())?;
+    Ok(Some(text))
 }
 
 /// Draws the three figures of `route` in every format and writes the summary, all into `out`.

@@ -7,7 +7,8 @@ use rlshap_fidelity::collect;
 use rlshap_nn::ActorModel;
 use rlshap_shap::states::{parse_states_csv, FeatureColumn};
 use rlshap_shap::{
-    build_actor_explainer, with_threads, BackgroundSet, Explainer, Explanation, Method, Options, Precision,
+    build_actor_explainer, with_threads, BackgroundSet, Explainer, Explanation, Method, Options,
+    Precision,
 };
 use rlshap_sim::Track;
 use std::path::{Path, PathBuf};
@@ -27,11 +28,7 @@ fn normalized(model: &ActorModel, raw: &[f64]) -> Vec<f64> {
 }
 
 fn read_csv(model: &ActorModel, p: &Path) -> Vec<f64> {
-    let cols: Vec<FeatureColumn> = model
-        .feature_names
-        .iter()
-        .map(FeatureColumn::new)
-        .collect();
+    let cols: Vec<FeatureColumn> = model.feature_names.iter().map(FeatureColumn::new).collect();
     parse_states_csv(&std::fs::read_to_string(p).expect("csv"), &cols)
         .expect("parse")
         .rows
@@ -49,8 +46,8 @@ pub fn setup(actor: &str) -> (ActorModel, BackgroundSet) {
         "paper" => {
             let model = ActorModel::load(&repo("models/paper_ddpg_actor.safetensors")).expect("m");
             let raw = read_csv(&model, &repo("models/paper_route_states.csv"));
-            let bg = BackgroundSet::new(model.n_inputs(), normalized(&model, &raw), None)
-                .expect("bg");
+            let bg =
+                BackgroundSet::new(model.n_inputs(), normalized(&model, &raw), None).expect("bg");
             (model, bg)
         }
         _ => panic!("actor shipped|paper"),
@@ -65,8 +62,13 @@ pub fn states(actor: &str, model: &ActorModel, set: &str) -> Vec<f64> {
             collect::fixed_track(model, Track::preset("paper").expect("p"), 1).expect("s")
         }
     } else {
-        let (kind, rest) = set.split_once(':').expect("tracks:|wide:SEED:EPISODES:EVERY");
-        let p: Vec<u64> = rest.split(':').map(|v| v.parse().expect("number")).collect();
+        let (kind, rest) = set
+            .split_once(':')
+            .expect("tracks:|wide:SEED:EPISODES:EVERY");
+        let p: Vec<u64> = rest
+            .split(':')
+            .map(|v| v.parse().expect("number"))
+            .collect();
         match kind {
             "tracks" => collect::random_tracks(model, p[0], p[1] as u32, p[2] as usize).expect("s"),
             "wide" => collect::wide_tracks(model, p[0], p[1] as u32, p[2] as usize).expect("s"),
@@ -77,10 +79,19 @@ pub fn states(actor: &str, model: &ActorModel, set: &str) -> Vec<f64> {
 }
 
 fn cache_path(actor: &str, set: &str) -> PathBuf {
-    repo(&format!("out/fidelity/{actor}_{}_exact.bin", set.replace(':', "_")))
+    repo(&format!(
+        "out/fidelity/{actor}_{}_exact.bin",
+        set.replace(':', "_")
+    ))
 }
 
-pub fn exact_cached(actor: &str, set: &str, model: &ActorModel, bg: &BackgroundSet, xs: &[f64]) -> Vec<Explanation> {
+pub fn exact_cached(
+    actor: &str,
+    set: &str,
+    model: &ActorModel,
+    bg: &BackgroundSet,
+    xs: &[f64],
+) -> Vec<Explanation> {
     let m = model.n_inputs();
     let p = cache_path(actor, set);
     if let Ok(bytes) = std::fs::read(&p) {
@@ -101,9 +112,19 @@ pub fn exact_cached(actor: &str, set: &str, model: &ActorModel, bg: &BackgroundS
     }
     let t = Instant::now();
     let ex = with_threads(None, || {
-        build_actor_explainer(Method::Exact, &model.actor, if set == "route" { Precision::F64 } else { Precision::F32 }, bg, &Options::default())
-            .expect("e")
-            .explain_many(xs, true)
+        build_actor_explainer(
+            Method::Exact,
+            &model.actor,
+            if set == "route" {
+                Precision::F64
+            } else {
+                Precision::F32
+            },
+            bg,
+            &Options::default(),
+        )
+        .expect("e")
+        .explain_many(xs, true)
     })
     .expect("pool")
     .expect("exact");
@@ -161,29 +182,39 @@ fn main() {
         return;
     }
     let names = model.feature_names.clone();
-    let mean_ref: f64 =
-        exact.iter().flat_map(|e| e.phi.iter()).map(|v| v.abs()).sum::<f64>() / (exact.len() * m) as f64;
-    println!("{actor} {set}: {} states, mean |φ_exact| {mean_ref:.4}", exact.len());
+    let mean_ref: f64 = exact
+        .iter()
+        .flat_map(|e| e.phi.iter())
+        .map(|v| v.abs())
+        .sum::<f64>()
+        / (exact.len() * m) as f64;
+    println!(
+        "{actor} {set}: {} states, mean |φ_exact| {mean_ref:.4}",
+        exact.len()
+    );
     let mut rows = Vec::new();
     let (deep, ms) = timed("deep", Method::Deep, &model, &bg, &xs, &Options::default());
     rows.push(("deep".to_string(), deep.clone(), ms));
-    for k in [20usize, 10] {
+    let deep_only = args.iter().any(|a| a == "--deep-only");
+    for k in [20usize, 10].into_iter().filter(|_| !deep_only) {
         let bk = bg.kmeans(k, true, 0).expect("km");
         let (e, ms) = timed("km", Method::Exact, &model, &bk, &xs, &Options::default());
         rows.push((format!("exact k-means {k}"), e, ms));
     }
-    let (kern, ms) = timed(
-        "kernel",
-        Method::Kernel,
-        &model,
-        &bg,
-        &xs,
-        &Options {
-            samples: Some(32),
-            ..Options::default()
-        },
-    );
-    rows.push(("kernel 32".into(), kern, ms));
+    if !deep_only {
+        let (kern, ms) = timed(
+            "kernel",
+            Method::Kernel,
+            &model,
+            &bg,
+            &xs,
+            &Options {
+                samples: Some(32),
+                ..Options::default()
+            },
+        );
+        rows.push(("kernel 32".into(), kern, ms));
+    }
     for (name, e, ms) in &rows {
         let f = rlshap_fidelity::compare(&names, &exact, e, 3).expect("cmp");
         println!(
@@ -198,23 +229,36 @@ fn main() {
     let truth: Vec<f64> = deep
         .iter()
         .zip(&exact)
-        .map(|(d, e)| d.phi.iter().zip(&e.phi).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max))
+        .map(|(d, e)| {
+            d.phi
+                .iter()
+                .zip(&e.phi)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        })
         .collect();
     let cands: Vec<(&str, Vec<f64>)> = vec![
         (
             "cancelled mass Σ|φ| − |Σφ|",
             deep.iter()
-                .map(|d| d.phi.iter().map(|v| v.abs()).sum::<f64>() - d.phi.iter().sum::<f64>().abs())
+                .map(|d| {
+                    d.phi.iter().map(|v| v.abs()).sum::<f64>() - d.phi.iter().sum::<f64>().abs()
+                })
                 .collect(),
         ),
         (
             "max |φ|",
-            deep.iter().map(|d| d.phi.iter().map(|v| v.abs()).fold(0.0, f64::max)).collect(),
+            deep.iter()
+                .map(|d| d.phi.iter().map(|v| v.abs()).fold(0.0, f64::max))
+                .collect(),
         ),
         (
             "Σ|φ| / max(|f−base|, 0.05)",
             deep.iter()
-                .map(|d| d.phi.iter().map(|v| v.abs()).sum::<f64>() / (d.fx - d.base_value).abs().max(0.05))
+                .map(|d| {
+                    d.phi.iter().map(|v| v.abs()).sum::<f64>()
+                        / (d.fx - d.base_value).abs().max(0.05)
+                })
                 .collect(),
         ),
     ];
@@ -222,9 +266,17 @@ fn main() {
     let small = truth.iter().filter(|&&t| t < 0.05).count();
     println!("deep max|Δφ| > 0.5: {big} states; < 0.05: {small} states");
     for (name, v) in &cands {
-        for thr in [0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0] {
-            let hit = truth.iter().zip(v).filter(|(t, c)| **t > 0.5 && **c > thr).count();
-            let fa = truth.iter().zip(v).filter(|(t, c)| **t < 0.05 && **c > thr).count();
+        for thr in [0.1, 0.15, 0.2, 0.25, 0.3, 0.5, 1.0] {
+            let hit = truth
+                .iter()
+                .zip(v)
+                .filter(|(t, c)| **t > 0.5 && **c > thr)
+                .count();
+            let fa = truth
+                .iter()
+                .zip(v)
+                .filter(|(t, c)| **t < 0.05 && **c > thr)
+                .count();
             println!(
                 "  {name} > {thr}: hits {hit}/{big} ({:.1} %), false {fa}/{small} ({:.1} %)",
                 100.0 * hit as f64 / big.max(1) as f64,
@@ -233,7 +285,10 @@ fn main() {
         }
     }
     if actor == "shipped" && set == "route" && exact.len() > 342 {
-        println!("state 342 deep {:?}\n          exact {:?}", deep[342].phi, exact[342].phi);
+        println!(
+            "state 342 deep {:?}\n          exact {:?}",
+            deep[342].phi, exact[342].phi
+        );
     }
 }
 
@@ -242,11 +297,17 @@ fn train(actor: &str, a: &[String]) {
     use rlshap_fidelity::{AmortizedExplainer, AmortizedModel, TrainConfig, TrainingSet};
     let (model, bg) = setup(actor);
     let m = model.n_inputs();
-    let mut data = TrainingSet { states: vec![], exact: vec![] };
+    let mut data = TrainingSet {
+        states: vec![],
+        exact: vec![],
+    };
     for set in a[0].split(',') {
         // `kmK/SET`: targets against a K-centroid k-means summary of the background.
         let (set, km) = match set.split_once('/') {
-            Some((k, rest)) => (rest, Some(k.trim_start_matches("km").parse::<usize>().expect("kmK"))),
+            Some((k, rest)) => (
+                rest,
+                Some(k.trim_start_matches("km").parse::<usize>().expect("kmK")),
+            ),
             None => (set, None),
         };
         let xs = states(actor, &model, set);
@@ -265,7 +326,11 @@ fn train(actor: &str, a: &[String]) {
     let cfg = TrainConfig {
         epochs: a[2].parse().expect("epochs"),
         hidden: a[3].split('x').map(|v| v.parse().expect("h")).collect(),
-        activation: if a[4] == "relu" { rlshap_nn::Activation::Relu } else { rlshap_nn::Activation::Tanh },
+        activation: if a[4] == "relu" {
+            rlshap_nn::Activation::Relu
+        } else {
+            rlshap_nn::Activation::Tanh
+        },
         seed: a[5].parse().expect("seed"),
         lr: a.get(6).map_or(2e-3, |v| v.parse().expect("lr")),
         batch: a.get(7).map_or(128, |v| v.parse().expect("batch")),
@@ -273,29 +338,56 @@ fn train(actor: &str, a: &[String]) {
     };
     let members: usize = a.get(8).map_or(2, |v| v.parse().expect("members"));
     let t = Instant::now();
-    let (am, rep) = AmortizedModel::train(&model.actor, &model.model_id(), &model.feature_names, &bg, &data, &cfg, members, &mut |j, e, r| {
-        if e % 50 == 0 {
-            eprintln!("member {j} epoch {e}: rmse {r:.5}");
-        }
-    })
+    let (am, rep) = AmortizedModel::train(
+        &model.actor,
+        &model.model_id(),
+        &model.feature_names,
+        &bg,
+        &data,
+        &cfg,
+        members,
+        &mut |j, e, r| {
+            if e % 50 == 0 {
+                eprintln!("member {j} epoch {e}: rmse {r:.5}");
+            }
+        },
+    )
     .expect("train");
-    eprintln!("trained in {:.1} s, final rmse {:.5}", t.elapsed().as_secs_f64(), rep.final_rmse);
+    eprintln!(
+        "trained in {:.1} s, final rmse {:.5}",
+        t.elapsed().as_secs_f64(),
+        rep.final_rmse
+    );
     let path = repo(&format!("out/fidelity/{actor}.amortized.safetensors"));
     am.save(&path).expect("save");
     let am = AmortizedModel::load(&path).expect("load");
-    let ex = AmortizedExplainer::new(&model.actor, &model.model_id(), &bg, am.clone(), false).expect("ex");
+    let ex = AmortizedExplainer::new(&model.actor, &model.model_id(), &bg, am.clone(), false)
+        .expect("ex");
     let exact_ex = rlshap_shap::ExactExplainer::new(&model.actor, &bg).expect("exact");
     for set in a[1].split(',') {
         let xs = states(actor, &model, set);
         let exact = exact_cached(actor, set, &model, &bg, &xs);
         let t = Instant::now();
-        let got = with_threads(Some(1), || ex.explain_many(&xs, false)).expect("p").expect("am");
+        let got = with_threads(Some(1), || ex.explain_many(&xs, false))
+            .expect("p")
+            .expect("am");
         let ms = t.elapsed().as_secs_f64() * 1e3 / (xs.len() / m) as f64;
-        let sample: Vec<f64> = xs.chunks_exact(m).step_by((xs.len() / m / 40).max(1)).flatten().copied().collect();
+        let sample: Vec<f64> = xs
+            .chunks_exact(m)
+            .step_by((xs.len() / m / 40).max(1))
+            .flatten()
+            .copied()
+            .collect();
         let t = Instant::now();
         let _ = with_threads(Some(1), || exact_ex.explain_many(&sample, false));
         let exact_ms = t.elapsed().as_secs_f64() * 1e3 / (sample.len() / m) as f64;
-        let preds: Vec<(Vec<f64>, f64)> = xs.chunks_exact(m).map(|x| { let (p, s, _) = ex.predict(x); (p, s) }).collect();
+        let preds: Vec<(Vec<f64>, f64)> = xs
+            .chunks_exact(m)
+            .map(|x| {
+                let (p, s, _) = ex.predict(x);
+                (p, s)
+            })
+            .collect();
         let names = model.feature_names.clone();
         let f = rlshap_fidelity::compare(&names, &exact, &got, 2).expect("cmp");
         println!(
@@ -323,7 +415,10 @@ fn train(actor: &str, a: &[String]) {
         }
         // Correlation: worst states' spread.
         for w in &f.worst {
-            println!("   worst state {} {:.3} {} spread {:.3}", w.index, w.max_abs_diff, w.feature, preds[w.index].1);
+            println!(
+                "   worst state {} {:.3} {} spread {:.3}",
+                w.index, w.max_abs_diff, w.feature, preds[w.index].1
+            );
         }
     }
 }

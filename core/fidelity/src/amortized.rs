@@ -224,7 +224,8 @@ impl AmortizedModel {
         w.metadata
             .insert("background_digest".into(), self.background_digest.clone());
         w.metadata.insert("margin".into(), self.margin.to_string());
-        w.metadata.insert("members".into(), self.nets.len().to_string());
+        w.metadata
+            .insert("members".into(), self.nets.len().to_string());
         w.metadata.insert(
             "disagreement_max".into(),
             self.disagreement_max
@@ -265,7 +266,9 @@ impl AmortizedModel {
             .parse()
             .map_err(|e| format!("metadata 'margin': {e}"))?;
         if !(margin.is_finite() && (0.0..=1.0).contains(&margin)) {
-            return Err(format!("metadata 'margin' = {margin}: must be within [0, 1]"));
+            return Err(format!(
+                "metadata 'margin' = {margin}: must be within [0, 1]"
+            ));
         }
         let m = feature_names.len();
         if m == 0 || acts.is_empty() || acts.len() > 16 {
@@ -278,7 +281,9 @@ impl AmortizedModel {
             .parse()
             .map_err(|e| format!("metadata 'members': {e}"))?;
         if !(1..=16).contains(&members) {
-            return Err(format!("metadata 'members' = {members}: must be within 1..=16"));
+            return Err(format!(
+                "metadata 'members' = {members}: must be within 1..=16"
+            ));
         }
         let disagreement_max = match get("disagreement_max")?.as_str() {
             "none" => None,

@@ -100,7 +100,9 @@ pub fn build(
     let states = training_states(model, spec)?;
     let n = states.len() / model.n_inputs();
     let target_bg = match spec.target_kmeans {
-        Some(k) => bg.kmeans(k, true, 0).map_err(|e| format!("--target-kmeans {k}: {e}"))?,
+        Some(k) => bg
+            .kmeans(k, true, 0)
+            .map_err(|e| format!("--target-kmeans {k}: {e}"))?,
         None => bg.clone(),
     };
     progress(&format!(
@@ -139,7 +141,8 @@ pub fn build(
             ),
         },
     );
-    am.metadata.insert("members".into(), spec.members.to_string());
+    am.metadata
+        .insert("members".into(), spec.members.to_string());
     am.metadata
         .insert("rlshap_version".into(), env!("CARGO_PKG_VERSION").into());
     am.metadata

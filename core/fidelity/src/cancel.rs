@@ -33,12 +33,7 @@ pub fn check(e: &Explanation, names: &[String]) -> Option<String> {
             .enumerate()
             .filter(|(_, v)| if pos { **v > 0.0 } else { **v < 0.0 })
             .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
-            .map(|(i, v)| {
-                format!(
-                    "{} {v:+.3}",
-                    names.get(i).map_or("?", String::as_str)
-                )
-            })
+            .map(|(i, v)| format!("{} {v:+.3}", names.get(i).map_or("?", String::as_str)))
             .unwrap_or_default()
     };
     Some(format!(

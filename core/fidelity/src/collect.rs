@@ -1,10 +1,10 @@
 //! States an actor visits when it drives: random tracks of the simulator's seeded stream or a
 //! preset route, in the actor's input order, raw units.
 
-use rlshap_nn::ActorModel;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rlshap_nn::ActorModel;
 use rlshap_sim::{Env, EnvConfig, Feature, Track};
 
 /// The actor's input features as simulator features (`None` names the first unknown input).

@@ -86,8 +86,8 @@ pub fn compare(
     if reference.is_empty() {
         return Err("no states to compare".into());
     }
-    if let Some(i) = (0..reference.len())
-        .find(|&i| reference[i].phi.len() != m || method[i].phi.len() != m)
+    if let Some(i) =
+        (0..reference.len()).find(|&i| reference[i].phi.len() != m || method[i].phi.len() != m)
     {
         return Err(format!(
             "state {i}: explanations with {} and {} values for {m} features",

@@ -148,7 +148,9 @@ pub fn train_regression(
             net.backward(&mut ws, &d_out[..rows * m], Some(&mut grads), false);
             let progress_share = step as f64 / total;
             adam.lr = cfg.lr_final
-                + 0.5 * (cfg.lr - cfg.lr_final) * (1.0 + (std::f64::consts::PI * progress_share).cos());
+                + 0.5
+                    * (cfg.lr - cfg.lr_final)
+                    * (1.0 + (std::f64::consts::PI * progress_share).cos());
             adam.step(&mut net, &grads);
             step += 1;
         }

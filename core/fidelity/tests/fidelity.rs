@@ -5,7 +5,9 @@
 
 use rlshap_fidelity::build::{exact_values, normalize};
 use rlshap_fidelity::cancel::{cancelled_mass, check, CANCELLATION_WARN};
-use rlshap_fidelity::{collect, compare, AmortizedExplainer, AmortizedModel, TrainConfig, TrainingSet};
+use rlshap_fidelity::{
+    collect, compare, AmortizedExplainer, AmortizedModel, TrainConfig, TrainingSet,
+};
 use rlshap_nn::ActorModel;
 use rlshap_shap::{BackgroundSet, DeepExplainer, Explainer, Explanation};
 use rlshap_sim::Track;
@@ -18,8 +20,8 @@ fn repo(p: &str) -> PathBuf {
 fn shipped() -> (ActorModel, BackgroundSet) {
     let model = ActorModel::load(&repo("models/ddpg_longicontrol.safetensors")).expect("model");
     let b = model.background.clone().expect("stored background");
-    let bg = BackgroundSet::new(model.n_inputs(), normalize(&model, &b.states), b.weights)
-        .expect("bg");
+    let bg =
+        BackgroundSet::new(model.n_inputs(), normalize(&model, &b.states), b.weights).expect("bg");
     (model, bg)
 }
 
@@ -77,16 +79,29 @@ fn cancellation_warning_at_the_known_cancelling_state() {
     let (model, bg) = shipped();
     let net = model.actor.cast::<f64>();
     let x = state_342(&model);
-    let deep = DeepExplainer::new(&net, &bg).expect("deep").explain(&x).expect("deep");
+    let deep = DeepExplainer::new(&net, &bg)
+        .expect("deep")
+        .explain(&x)
+        .expect("deep");
     // DeepSHAP itself: velocity ≈ +9.25, current limit ≈ −10.08, additive.
     assert!((deep.phi[0] - 9.25).abs() < 0.01 && (deep.phi[2] + 10.08).abs() < 0.01);
     assert!(deep.residual().abs() < 1e-9);
     assert!(cancelled_mass(&deep.phi) > 18.0);
     let w = check(&deep, &model.feature_names).expect("flagged");
-    assert!(w.contains("velocity +9.2") && w.contains("current_speed_limit -10.0"), "{w}");
+    assert!(
+        w.contains("velocity +9.2") && w.contains("current_speed_limit -10.0"),
+        "{w}"
+    );
     // Exact values at the same state cancel little and are not flagged.
-    let exact = rlshap_shap::ExactExplainer::new(&net, &bg).expect("e").explain(&x).expect("e");
-    assert!(cancelled_mass(&exact.phi) < CANCELLATION_WARN, "{:?}", exact.phi);
+    let exact = rlshap_shap::ExactExplainer::new(&net, &bg)
+        .expect("e")
+        .explain(&x)
+        .expect("e");
+    assert!(
+        cancelled_mass(&exact.phi) < CANCELLATION_WARN,
+        "{:?}",
+        exact.phi
+    );
     assert!(check(&exact, &model.feature_names).is_none());
 }
 
@@ -96,7 +111,10 @@ fn training_is_deterministic_and_the_file_round_trips() {
     let raw = collect::random_tracks(&model, 123, 1, 20).expect("states");
     let states = normalize(&model, &raw);
     let exact = exact_values(&model, &bg, &states).expect("exact");
-    let data = TrainingSet { states: states.clone(), exact };
+    let data = TrainingSet {
+        states: states.clone(),
+        exact,
+    };
     let cfg = TrainConfig {
         hidden: vec![16, 16],
         epochs: 3,
@@ -105,9 +123,18 @@ fn training_is_deterministic_and_the_file_round_trips() {
     };
     let id = model.model_id();
     let train = || {
-        AmortizedModel::train(&model.actor, &id, &model.feature_names, &bg, &data, &cfg, 2, &mut |_, _, _| {})
-            .expect("train")
-            .0
+        AmortizedModel::train(
+            &model.actor,
+            &id,
+            &model.feature_names,
+            &bg,
+            &data,
+            &cfg,
+            2,
+            &mut |_, _, _| {},
+        )
+        .expect("train")
+        .0
     };
     let (a, b) = (train(), train());
     assert_eq!(a, b, "same data and seed, same model");
@@ -116,7 +143,9 @@ fn training_is_deterministic_and_the_file_round_trips() {
     assert_eq!(back, a);
     // For another background or actor it refuses to explain.
     let other = bg.kmeans(5, true, 0).expect("km");
-    let e = AmortizedExplainer::new(&model.actor, &id, &other, a.clone(), true).err().expect("bg");
+    let e = AmortizedExplainer::new(&model.actor, &id, &other, a.clone(), true)
+        .err()
+        .expect("bg");
     assert!(e.contains("background"), "{e}");
     let e = AmortizedExplainer::new(&model.actor, "other-1234", &bg, a.clone(), true)
         .err()
@@ -145,7 +174,11 @@ fn shipped_amortized_explainer_on_a_reduced_set() {
     assert!(f.n_states > 200, "{}", f.n_states);
     assert!(f.mean_abs_diff <= 0.02, "mean |Δφ| {}", f.mean_abs_diff);
     assert!(f.max_residual <= 1e-6, "residual {}", f.max_residual);
-    assert!(f.max_abs_diff <= MAX_GAP_REDUCED, "max |Δφ| {}", f.max_abs_diff);
+    assert!(
+        f.max_abs_diff <= MAX_GAP_REDUCED,
+        "max |Δφ| {}",
+        f.max_abs_diff
+    );
 }
 
 /// The max |Δφ| the reduced set must stay within (see the README's fidelity table for the

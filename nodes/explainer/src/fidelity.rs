@@ -107,18 +107,19 @@ impl FidelityChecks {
                             .zip(&exact.phi)
                             .map(|(p, q)| (p - q).abs())
                             .enumerate()
-                            .fold((0.0f64, 0usize), |best, (i, d)| {
-                                if d > best.0 {
-                                    (d, i)
-                                } else {
-                                    best
-                                }
-                            });
+                            .fold(
+                                (0.0f64, 0usize),
+                                |best, (i, d)| {
+                                    if d > best.0 {
+                                        (d, i)
+                                    } else {
+                                        best
+                                    }
+                                },
+                            );
                         msg.status |= ExplanationMsg::STATUS_AUDITED;
                         let name = msg.feature_names.get(i).map_or("?", String::as_str);
-                        let text = format!(
-                            "audited against exact: max |Δφ| = {g:.4} ({name})"
-                        );
+                        let text = format!("audited against exact: max |Δφ| = {g:.4} ({name})");
                         if g > a.max_gap {
                             low = true;
                             notes.push(format!("{text} > {}", a.max_gap));
@@ -206,7 +207,11 @@ mod tests {
             ExplanationMsg::STATUS_LOW_FIDELITY | ExplanationMsg::STATUS_AUDITED
         );
         assert!(note.contains("attributions cancel"), "{note}");
-        assert!(msg.status_detail.contains("audited against exact"), "{}", msg.status_detail);
+        assert!(
+            msg.status_detail.contains("audited against exact"),
+            "{}",
+            msg.status_detail
+        );
         let s = checks.stats();
         assert_eq!((s.low_fidelity, s.cancelling, s.audited), (1, 1, 1));
         assert!(s.audit_gap_max > 1.0, "{}", s.audit_gap_max);

@@ -511,10 +511,10 @@ fn load_amortized(
     match (explicit, from_model) {
         (Some(p), _) => rlshap_fidelity::AmortizedModel::load(std::path::Path::new(p)),
         (None, Some(p)) => rlshap_fidelity::AmortizedModel::load(&p),
-        (None, None) => rlshap_fidelity::AmortizedModel::from_bytes(
-            rlshap_node::model::EMBEDDED_AMORTIZED,
-        )
-        .map_err(|e| format!("embedded amortized explainer of {}: {e}", model.model_id())),
+        (None, None) => {
+            rlshap_fidelity::AmortizedModel::from_bytes(rlshap_node::model::EMBEDDED_AMORTIZED)
+                .map_err(|e| format!("embedded amortized explainer of {}: {e}", model.model_id()))
+        }
     }
     .map_err(|e| anyhow::anyhow!("{e}"))
 }
