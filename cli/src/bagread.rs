@@ -22,7 +22,7 @@ pub fn route_from_bag(path: &Path) -> Result<Route> {
     let mut limits: BTreeMap<(u32, u32), f64> = BTreeMap::new();
     let mut actions: BTreeMap<(u32, u32), f64> = BTreeMap::new();
     // Per method (a bag may hold explanations of two explainers side by side).
-    let mut by_method: BTreeMap<String, BTreeMap<(u32, u32), Explanation>> = BTreeMap::new();
+    let mut by_method = ByMethod::new();
     let bad = |topic: &str, e: rlshap_msgs::MsgError| {
         input(format!(
             "{}: a message on {topic} does not decode: {e}",
@@ -111,6 +111,33 @@ pub fn route_from_bag(path: &Path) -> Result<Route> {
     })
 }
 
+/// Explanations per method, each keyed by (episode, step).
+pub type ByMethod = BTreeMap<String, BTreeMap<(u32, u32), Explanation>>;
+
+/// Every explanation of a bag grouped by method, keyed by (episode, step) (later duplicates of
+/// a step replace earlier ones). Errors name the bag.
+pub fn explanations_by_method(path: &Path) -> Result<ByMethod> {
+    let bag = Bag::open(path).map_err(input)?;
+    let msgs = bag.messages().map_err(input)?;
+    let mut out = ByMethod::new();
+    for m in msgs
+        .iter()
+        .filter(|m| m.type_name == Explanation::TYPE_NAME)
+    {
+        let e = Explanation::decode_cdr(&m.data).map_err(|e| {
+            input(format!(
+                "{}: a message on {} does not decode: {e}",
+                path.display(),
+                m.topic
+            ))
+        })?;
+        out.entry(e.method.clone())
+            .or_default()
+            .insert((e.episode, e.step), e);
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -185,30 +212,4 @@ mod tests {
         std::fs::write(&junk, b"\x89MCAP0\r\ntruncated").unwrap();
         assert!(route_from_bag(&junk).is_err());
     }
-}
-
-/// Every explanation of a bag grouped by method, keyed by (episode, step) (later duplicates of
-/// a step replace earlier ones). Errors name the bag.
-pub fn explanations_by_method(
-    path: &Path,
-) -> Result<BTreeMap<String, BTreeMap<(u32, u32), Explanation>>> {
-    let bag = Bag::open(path).map_err(input)?;
-    let msgs = bag.messages().map_err(input)?;
-    let mut out: BTreeMap<String, BTreeMap<(u32, u32), Explanation>> = BTreeMap::new();
-    for m in msgs
-        .iter()
-        .filter(|m| m.type_name == Explanation::TYPE_NAME)
-    {
-        let e = Explanation::decode_cdr(&m.data).map_err(|e| {
-            input(format!(
-                "{}: a message on {} does not decode: {e}",
-                path.display(),
-                m.topic
-            ))
-        })?;
-        out.entry(e.method.clone())
-            .or_default()
-            .insert((e.episode, e.step), e);
-    }
-    Ok(out)
 }

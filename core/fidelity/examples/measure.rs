@@ -338,20 +338,11 @@ fn train(actor: &str, a: &[String]) {
     };
     let members: usize = a.get(8).map_or(2, |v| v.parse().expect("members"));
     let t = Instant::now();
-    let (am, rep) = AmortizedModel::train(
-        &model.actor,
-        &model.model_id(),
-        &model.feature_names,
-        &bg,
-        &data,
-        &cfg,
-        members,
-        &mut |j, e, r| {
-            if e % 50 == 0 {
-                eprintln!("member {j} epoch {e}: rmse {r:.5}");
-            }
-        },
-    )
+    let (am, rep) = AmortizedModel::train(&model, &bg, &data, &cfg, members, &mut |j, e, r| {
+        if e % 50 == 0 {
+            eprintln!("member {j} epoch {e}: rmse {r:.5}");
+        }
+    })
     .expect("train");
     eprintln!(
         "trained in {:.1} s, final rmse {:.5}",

@@ -94,17 +94,19 @@ impl AmortizedModel {
         self.feature_names.len()
     }
 
-    /// Trains a model for `actor` (its id `actor_id`) against `bg` on `data`.
+    /// Trains a model for `model`'s actor against `bg` on `data`: `members` networks, seeds
+    /// `cfg.seed`, `cfg.seed + 1`, …; `progress(member, epoch, rmse)`.
     pub fn train(
-        actor: &Mlp<f32>,
-        actor_id: &str,
-        feature_names: &[String],
+        model: &rlshap_nn::ActorModel,
         bg: &BackgroundSet,
         data: &TrainingSet,
         cfg: &TrainConfig,
         members: usize,
         progress: &mut dyn FnMut(usize, usize, f64),
     ) -> Result<(Self, TrainReport), String> {
+        let actor = &model.actor;
+        let actor_id = model.model_id();
+        let feature_names = &model.feature_names;
         let m = feature_names.len();
         if m == 0 || bg.n_features() != m {
             return Err(format!(
@@ -181,7 +183,7 @@ impl AmortizedModel {
                 nets,
                 disagreement_max: None,
                 feature_names: feature_names.to_vec(),
-                actor_id: actor_id.to_string(),
+                actor_id,
                 background_digest: background_digest(bg),
                 train_min: lo,
                 train_max: hi,

@@ -113,9 +113,7 @@ pub fn build(
     let data = TrainingSet { states, exact };
     progress(&format!("training: {}", spec.train.describe()));
     let (mut am, rep) = AmortizedModel::train(
-        &model.actor,
-        &model.model_id(),
-        &model.feature_names,
+        model,
         bg,
         &data,
         &spec.train,

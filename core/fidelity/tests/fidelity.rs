@@ -123,18 +123,9 @@ fn training_is_deterministic_and_the_file_round_trips() {
     };
     let id = model.model_id();
     let train = || {
-        AmortizedModel::train(
-            &model.actor,
-            &id,
-            &model.feature_names,
-            &bg,
-            &data,
-            &cfg,
-            2,
-            &mut |_, _, _| {},
-        )
-        .expect("train")
-        .0
+        AmortizedModel::train(&model, &bg, &data, &cfg, 2, &mut |_, _, _| {})
+            .expect("train")
+            .0
     };
     let (a, b) = (train(), train());
     assert_eq!(a, b, "same data and seed, same model");
