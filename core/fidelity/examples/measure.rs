@@ -173,6 +173,15 @@ fn main() {
     if set == "train" {
         return train(actor, &args[3..]);
     }
+    if set == "eval" {
+        let (model, bg) = setup(actor);
+        let am = rlshap_fidelity::AmortizedModel::load(Path::new(&args[3])).expect("file");
+        evaluate(actor, &model, &bg, am, &args[4]);
+        return;
+    }
+    if set == "indicator" {
+        return indicator(actor, &args[3], &args[4]);
+    }
     let (model, bg) = setup(actor);
     let xs = states(actor, &model, set);
     let m = model.n_inputs();
@@ -352,10 +361,23 @@ fn train(actor: &str, a: &[String]) {
     let path = repo(&format!("out/fidelity/{actor}.amortized.safetensors"));
     am.save(&path).expect("save");
     let am = AmortizedModel::load(&path).expect("load");
-    let ex = AmortizedExplainer::new(&model.actor, &model.model_id(), &bg, am.clone(), false)
+    evaluate(actor, &model, &bg, am, &a[1]);
+}
+
+fn evaluate(
+    actor: &str,
+    model: &ActorModel,
+    bg: &BackgroundSet,
+    am: rlshap_fidelity::AmortizedModel,
+    sets: &str,
+) {
+    use rlshap_fidelity::AmortizedExplainer;
+    let m = model.n_inputs();
+    let (model, bg) = (model.clone(), bg.clone());
+    let ex = AmortizedExplainer::new(&model.actor, &model.model_id(), &bg, am.clone(), true)
         .expect("ex");
     let exact_ex = rlshap_shap::ExactExplainer::new(&model.actor, &bg).expect("exact");
-    for set in a[1].split(',') {
+    for set in sets.split(',') {
         let xs = states(actor, &model, set);
         let exact = exact_cached(actor, set, &model, &bg, &xs);
         let t = Instant::now();
@@ -409,6 +431,56 @@ fn train(actor: &str, a: &[String]) {
             println!(
                 "   worst state {} {:.3} {} spread {:.3}",
                 w.index, w.max_abs_diff, w.feature, preds[w.index].1
+            );
+        }
+    }
+}
+
+/// `measure ACTOR indicator AMORTIZED_FILE SETS`: hit rates of deep's gap estimated against the
+/// amortized explainer (max_i |φ_deep − φ_amortized|) and of the cancelled mass.
+fn indicator(actor: &str, file: &str, sets: &str) {
+    use rlshap_fidelity::{AmortizedExplainer, AmortizedModel};
+    let (model, bg) = setup(actor);
+    let m = model.n_inputs();
+    let am = AmortizedModel::load(Path::new(file)).expect("file");
+    let amx = AmortizedExplainer::new(&model.actor, &model.model_id(), &bg, am, true).expect("am");
+    let deepx = rlshap_shap::DeepExplainer::new(&model.actor, &bg).expect("deep");
+    for set in sets.split(',') {
+        let xs = states(actor, &model, set);
+        let exact = exact_cached(actor, set, &model, &bg, &xs);
+        let t = Instant::now();
+        let deep = deepx.explain_many(&xs, false).expect("deep");
+        let deep_ms = t.elapsed().as_secs_f64() * 1e3 / (xs.len() / m) as f64;
+        let t = Instant::now();
+        let am = amx.explain_many(&xs, false).expect("am");
+        let am_ms = t.elapsed().as_secs_f64() * 1e3 / (xs.len() / m) as f64;
+        let gap = |a: &Explanation, b: &Explanation| {
+            a.phi
+                .iter()
+                .zip(&b.phi)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+        };
+        let truth: Vec<f64> = deep.iter().zip(&exact).map(|(d, e)| gap(d, e)).collect();
+        let est: Vec<f64> = deep.iter().zip(&am).map(|(d, a)| gap(d, a)).collect();
+        let big = truth.iter().filter(|&&t| t > 0.5).count();
+        let small = truth.iter().filter(|&&t| t < 0.05).count();
+        println!("{actor} {set}: {} states, deep {deep_ms:.3} ms, amortized {am_ms:.3} ms; max|Δφ| > 0.5: {big}, < 0.05: {small}", truth.len());
+        for thr in [0.1, 0.15, 0.2, 0.25, 0.3] {
+            let hit = truth
+                .iter()
+                .zip(&est)
+                .filter(|(t, c)| **t > 0.5 && **c > thr)
+                .count();
+            let fa = truth
+                .iter()
+                .zip(&est)
+                .filter(|(t, c)| **t < 0.05 && **c > thr)
+                .count();
+            println!(
+                "  est gap > {thr}: hits {hit}/{big} ({:.1} %), false {fa}/{small} ({:.1} %)",
+                100.0 * hit as f64 / big.max(1) as f64,
+                100.0 * fa as f64 / small.max(1) as f64
             );
         }
     }

@@ -4,7 +4,7 @@
 //! `rlshap amortize`'s held-out check and `rlshap explain --compare exact`, README "Fidelity").
 
 use rlshap_fidelity::build::{exact_values, normalize};
-use rlshap_fidelity::cancel::{cancelled_mass, check, CANCELLATION_WARN};
+use rlshap_fidelity::cancel::{cancelled_mass, check, check_against, CANCELLATION_WARN};
 use rlshap_fidelity::{
     collect, compare, AmortizedExplainer, AmortizedModel, TrainConfig, TrainingSet,
 };
@@ -69,7 +69,10 @@ fn state_342(model: &ActorModel) -> Vec<f64> {
     let raw = collect::fixed_track(model, Track::preset("paper").expect("paper"), 1).expect("s");
     let m = model.n_inputs();
     let s = raw[342 * m..343 * m].to_vec();
-    assert!((s[0] - 11.56).abs() < 0.01 && s[1] == -3.0, "{s:?}");
+    assert!(
+        (s[0] - 11.56).abs() < 0.01 && (s[1] + 3.0).abs() < 0.01,
+        "{s:?}"
+    );
     assert!((s[2] - 40.0 / 3.6).abs() < 1e-3, "{s:?}");
     normalize(model, &s)
 }
@@ -103,6 +106,17 @@ fn cancellation_warning_at_the_known_cancelling_state() {
         exact.phi
     );
     assert!(check(&exact, &model.feature_names).is_none());
+    // Against the committed amortized explainer (an estimate of exact values): flagged, and
+    // the exact values themselves are not.
+    let am = AmortizedModel::load(&repo("models/ddpg_longicontrol.amortized.safetensors"))
+        .expect("committed file");
+    let est = AmortizedExplainer::new(&model.actor, &model.model_id(), &bg, am, false)
+        .expect("ex")
+        .explain(&x)
+        .expect("estimate");
+    let w = check_against(&deep, &est, &model.feature_names).expect("flagged");
+    assert!(w.contains("from the amortized estimate"), "{w}");
+    assert!(check_against(&exact, &est, &model.feature_names).is_none());
 }
 
 #[test]

@@ -56,14 +56,22 @@ impl FidelityStats {
 pub struct FidelityChecks {
     /// The method is DeepSHAP: check every explanation for cancellation.
     pub deep: bool,
+    /// DeepSHAP's check compares with this estimate of exact values (the amortized explainer)
+    /// when there is one; otherwise it uses the cancelled mass.
+    pub estimate: Option<Box<dyn Explainer + Send>>,
     pub audit: Option<Audit>,
     stats: Mutex<FidelityStats>,
 }
 
 impl FidelityChecks {
-    pub fn new(deep: bool, audit: Option<Audit>) -> Self {
+    pub fn new(
+        deep: bool,
+        estimate: Option<Box<dyn Explainer + Send>>,
+        audit: Option<Audit>,
+    ) -> Self {
         FidelityChecks {
             deep,
+            estimate,
             audit,
             stats: Mutex::new(FidelityStats::default()),
         }
@@ -90,7 +98,14 @@ impl FidelityChecks {
                 fx: msg.model_output,
                 phi: msg.shap_values.clone(),
             };
-            if let Some(w) = cancel::check(&e, &msg.feature_names) {
+            let warning = match &self.estimate {
+                Some(est) => match est.explain(&msg.feature_values_normalized) {
+                    Ok(r) => cancel::check_against(&e, &r, &msg.feature_names),
+                    Err(err) => Some(format!("the estimate of exact values failed: {err}")),
+                },
+                None => cancel::check(&e, &msg.feature_names),
+            };
+            if let Some(w) = warning {
                 notes.push(w);
                 low = true;
                 cancelling = true;
@@ -195,6 +210,7 @@ mod tests {
         };
         let checks = FidelityChecks::new(
             true,
+            None,
             Some(Audit {
                 every: 20,
                 exact,
@@ -230,6 +246,28 @@ mod tests {
         ok.status_detail.clear();
         assert!(checks.apply(&mut ok).is_none());
         assert_eq!(ok.status, ExplanationMsg::STATUS_OK);
+        // With the embedded amortized explainer as the estimate of exact values: flagged too.
+        let am =
+            rlshap_fidelity::AmortizedModel::from_bytes(rlshap_node::model::EMBEDDED_AMORTIZED)
+                .unwrap();
+        let est = rlshap_fidelity::AmortizedExplainer::new(
+            &model.actor,
+            &model.model_id(),
+            &bg,
+            am,
+            false,
+        )
+        .unwrap();
+        let with_estimate = FidelityChecks::new(true, Some(Box::new(est)), None);
+        let mut m2 = ExplanationMsg {
+            status: 0,
+            status_detail: String::new(),
+            shap_values: e.phi.clone(),
+            ..msg.clone()
+        };
+        let note = with_estimate.apply(&mut m2).expect("flagged");
+        assert!(note.contains("from the amortized estimate"), "{note}");
+        assert_eq!(m2.status, ExplanationMsg::STATUS_LOW_FIDELITY);
     }
 
     /// The raw state 342 (shipped actor on the paper route, steps from 0).
@@ -247,7 +285,10 @@ mod tests {
             obs = env.step(model.act(&raw)).obs;
         }
         obs.select_raw(&feats, &mut raw);
-        assert!((raw[0] - 11.56).abs() < 0.01 && raw[1] == -3.0, "{raw:?}");
+        assert!(
+            (raw[0] - 11.56).abs() < 0.01 && (raw[1] + 3.0).abs() < 0.01,
+            "{raw:?}"
+        );
         raw
     }
 }

@@ -132,7 +132,29 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         }),
         _ => None,
     };
-    let checks = fidelity::FidelityChecks::new(args.method == Method::Deep, audit);
+    // DeepSHAP's check: against the amortized explainer when there is one for this actor and
+    // background, else the cancelled mass.
+    let estimate: Option<Box<dyn rlshap_shap::Explainer + Send>> = if args.method == Method::Deep {
+        match load_amortized(&args, &model).and_then(|am| {
+            rlshap_fidelity::AmortizedExplainer::new(
+                &model.actor,
+                &model.model_id(),
+                &bg,
+                am,
+                false,
+            )
+            .map_err(|e| anyhow::anyhow!("{e}"))
+        }) {
+            Ok(e) => Some(Box::new(e)),
+            Err(e) => {
+                tracing::info!("DeepSHAP check by cancelled mass (no amortized explainer: {e})");
+                None
+            }
+        }
+    } else {
+        None
+    };
+    let checks = fidelity::FidelityChecks::new(args.method == Method::Deep, estimate, audit);
     let checks = checks.active().then(|| Arc::new(checks));
     let parallel = if args.parallel && amortized.is_none() {
         Some(build(
