@@ -303,9 +303,8 @@ fn main() {
 
 /// `measure ACTOR train TRAINSETS TESTSETS EPOCHS HIDDEN ACT SEED` (sets comma-separated).
 fn train(actor: &str, a: &[String]) {
-    use rlshap_fidelity::{AmortizedExplainer, AmortizedModel, TrainConfig, TrainingSet};
+    use rlshap_fidelity::{AmortizedModel, TrainConfig, TrainingSet};
     let (model, bg) = setup(actor);
-    let m = model.n_inputs();
     let mut data = TrainingSet {
         states: vec![],
         exact: vec![],

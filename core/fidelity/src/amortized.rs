@@ -245,12 +245,12 @@ impl AmortizedModel {
                     .collect::<Vec<_>>(),
             ),
         );
-        w.serialize()
+        w.serialize().map_err(|e| e.to_string())
     }
 
     /// Parses and checks a file's bytes.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
-        let r = TensorReader::parse(bytes)?;
+        let r = TensorReader::parse(bytes).map_err(|e| e.to_string())?;
         let meta = &r.metadata;
         let get = |k: &str| {
             meta.get(k)
@@ -312,7 +312,7 @@ impl AmortizedModel {
                     other => return Err(format!("layer {i}: unknown activation '{other}'")),
                 };
                 let (wn, bn) = (format!("net{j}.{i}.weight"), format!("net{j}.{i}.bias"));
-                let shape = r.shape(&wn)?;
+                let shape = r.shape(&wn).map_err(|e| e.to_string())?;
                 let n_out = match shape.as_slice() {
                     [o, ii] if *ii == n_in && *o > 0 && *o <= 4096 => *o,
                     _ => {
@@ -321,8 +321,8 @@ impl AmortizedModel {
                         ))
                     }
                 };
-                let (_, w) = r.f32(&wn, Some(&[n_out, n_in]))?;
-                let (_, b) = r.f32(&bn, Some(&[n_out]))?;
+                let (_, w) = r.f32(&wn, Some(&[n_out, n_in])).map_err(|e| e.to_string())?;
+                let (_, b) = r.f32(&bn, Some(&[n_out])).map_err(|e| e.to_string())?;
                 if w.iter().chain(&b).any(|v| !v.is_finite()) {
                     return Err(format!("tensor '{wn}' or '{bn}' has a non-finite value"));
                 }
@@ -345,8 +345,8 @@ impl AmortizedModel {
         if r.names() != expected {
             return Err(format!("tensors {:?}, expected {expected:?}", r.names()));
         }
-        let (_, train_min) = r.f64("train.min", Some(&[m]))?;
-        let (_, train_max) = r.f64("train.max", Some(&[m]))?;
+        let (_, train_min) = r.f64("train.min", Some(&[m])).map_err(|e| e.to_string())?;
+        let (_, train_max) = r.f64("train.max", Some(&[m])).map_err(|e| e.to_string())?;
         if train_min
             .iter()
             .zip(&train_max)
@@ -387,7 +387,7 @@ impl AmortizedModel {
 
     pub fn save(&self, path: &std::path::Path) -> Result<(), String> {
         let bytes = self.to_bytes()?;
-        rlshap_nn::model::write_atomic(path, &bytes)
+        rlshap_nn::model::write_atomic(path, &bytes).map_err(|e| e.to_string())
     }
 }
 

@@ -8,13 +8,13 @@
 //!   estimated gap `max_i |φ_deep,i − φ_amortized,i|` above [`GAP_WARN`] (≈ 0.02 ms per step).
 //!   It fired on every state where deep's true max |Δφ| > 0.5 and on none where it is < 0.05,
 //!   for both actors, on the paper route and on held-out tracks.
-//! * [`check`], from the explanation alone, otherwise:
-//! The score is the *cancelled mass* `Σ|φ_i| − |Σφ_i|` in action units: 0 when all values share
-//! a sign, twice the opposing mass otherwise. At the shipped actor's state 342 of the paper
-//! route (v = 11.56 m/s, limit 11.11 m/s, prev_acceleration −3.0) DeepSHAP gives velocity
-//! +9.25 and current limit −10.08: a cancelled mass of ≈ 18.7, where exact values cancel
-//! ≈ 0.2. The threshold [`CANCELLATION_WARN`] was chosen by measurement against exact values
-//! (README, "Fidelity").
+//! * [`check`], from the explanation alone, otherwise: the *cancelled mass*
+//!   `Σ|φ_i| − |Σφ_i|` (action units; 0 when all values share a sign) above
+//!   [`CANCELLATION_WARN`]. At the shipped actor's state 342 of the paper route (v = 11.56 m/s,
+//!   limit 11.11 m/s, prev_acceleration −3.0) DeepSHAP gives velocity +9.25 and current limit
+//!   −10.08, a cancelled mass of ≈ 18.7. It is specific for the shipped actor but not for the
+//!   paper's, whose exact values often cancel legitimately (98 % false alarms on its held-out
+//!   tracks), so it is the fallback only.
 
 use rlshap_shap::Explanation;
 
