@@ -321,7 +321,9 @@ impl AmortizedModel {
                         ))
                     }
                 };
-                let (_, w) = r.f32(&wn, Some(&[n_out, n_in])).map_err(|e| e.to_string())?;
+                let (_, w) = r
+                    .f32(&wn, Some(&[n_out, n_in]))
+                    .map_err(|e| e.to_string())?;
                 let (_, b) = r.f32(&bn, Some(&[n_out])).map_err(|e| e.to_string())?;
                 if w.iter().chain(&b).any(|v| !v.is_finite()) {
                     return Err(format!("tensor '{wn}' or '{bn}' has a non-finite value"));
