@@ -470,3 +470,88 @@ fn bad_input_is_a_clear_error() {
         "feature_names has 7 names but the actor has 8 inputs",
     );
 }
+
+/// `--compare exact`: the fidelity table of deep against exact on the paper actor's logged
+/// route (every 20th state, a 10-centroid background), and `--method amortized` with the
+/// committed file of the shipped actor, which refuses another background.
+#[test]
+fn compare_prints_the_fidelity_table_and_amortized_explains() {
+    let model = ActorModel::load(&paper_model()).unwrap();
+    let rows: Vec<[f64; 8]> = paper_route_states(&model).into_iter().step_by(20).collect();
+    let dir = tempfile::tempdir().unwrap();
+    let states = dir.path().join("states.csv");
+    std::fs::write(&states, features_csv(&model.feature_names, &rows)).unwrap();
+    let json = dir.path().join("cmp.json");
+    let s = states.to_str().unwrap();
+    let o = rlshap(&[
+        "explain",
+        "--model",
+        paper_model().to_str().unwrap(),
+        "--states",
+        s,
+        "--kmeans",
+        "10",
+        "--method",
+        "deep",
+        "--compare",
+        "exact",
+        "--worst",
+        "2",
+        "--compare-json",
+        json.to_str().unwrap(),
+        "--out",
+        dir.path().join("deep.csv").to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("deep against exact"), "{err}");
+    assert!(err.contains("top feature agrees"), "{err}");
+    assert_eq!(err.matches("worst: state").count(), 2, "{err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["method"], "deep");
+    assert_eq!(v["reference"], "exact");
+    assert_eq!(v["n_states"].as_u64().unwrap() as usize, rows.len());
+    let mean = v["mean_abs_diff"].as_f64().unwrap();
+    assert!(mean > 0.0 && mean < 0.5, "{mean}");
+    assert_eq!(v["features"].as_array().unwrap().len(), 8);
+
+    // The shipped actor (7 inputs) with its committed amortized explainer, against exact.
+    let shipped = repo("models/ddpg_longicontrol.safetensors");
+    let names7 = ActorModel::load(&shipped).unwrap().feature_names;
+    let states7 = dir.path().join("states7.csv");
+    std::fs::write(&states7, features_csv(&names7, &rows)).unwrap();
+    let s = states7.to_str().unwrap();
+    let o = rlshap(&[
+        "explain",
+        "--model",
+        shipped.to_str().unwrap(),
+        "--states",
+        s,
+        "--method",
+        "amortized",
+        "--compare",
+        "exact",
+        "--threads",
+        "1",
+        "--out",
+        dir.path().join("am.csv").to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("amortized against exact"), "{err}");
+    // Against another background the file is refused with exit code 2, naming the problem.
+    let o = rlshap(&[
+        "explain",
+        "--model",
+        shipped.to_str().unwrap(),
+        "--states",
+        s,
+        "--kmeans",
+        "10",
+        "--method",
+        "amortized",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("background"), "{}", stderr(&o));
+}
