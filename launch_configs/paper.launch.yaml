@@ -7,7 +7,7 @@
 # this 844-row background).
 launch:
   - arg: {name: mode, default: lockstep, description: "lockstep (deterministic, fast) or realtime (10 Hz)"}
-  - arg: {name: method, default: deep, description: "SHAP method: deep (the paper's), exact, kernel or baseline"}
+  - arg: {name: method, default: deep, description: "SHAP method: deep (the paper's), exact, kernel, amortized or baseline"}
   - arg: {name: model, default: models/paper_ddpg_actor.safetensors, description: "actor file"}
   - arg: {name: background, default: models/paper_route_states.csv, description: "background states CSV"}
   - arg: {name: bag, default: "bags/paper_{time}", description: "bag directory to record; {time} = start time"}

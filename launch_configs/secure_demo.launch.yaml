@@ -11,7 +11,7 @@ launch:
   - arg: {name: strategy, default: Enforce, description: "ROS_SECURITY_STRATEGY: Enforce or Permissive"}
   - arg: {name: preset, default: paper, description: "route: paper or original"}
   - arg: {name: mode, default: lockstep, description: "lockstep (deterministic, fast) or realtime (10 Hz)"}
-  - arg: {name: method, default: exact, description: "SHAP method: exact, kernel, deep or baseline"}
+  - arg: {name: method, default: exact, description: "SHAP method: exact, kernel, deep, amortized or baseline"}
   - arg: {name: episodes, default: "1"}
   - arg: {name: model, default: "", description: "actor file; empty: the shipped actor"}
   - arg: {name: background, default: "", description: "background CSV; empty: the model's own"}
