@@ -281,6 +281,51 @@ fn demo_lockstep_every_step_has_state_preview_command_and_explanation() {
     }
 }
 
+/// An ONNX actor through the whole suite: the shipped actor exported with `rlshap
+/// export-onnx` (dense layers, its background in the metadata) as `model:=X.onnx`. Every step
+/// is driven and explained; the bag's explanations are additive to 1e-6 and name the actor.
+#[test]
+fn demo_with_an_onnx_actor_records_additive_explanations() {
+    let dir = tempfile::tempdir().unwrap();
+    let onnx = dir.path().join("actor.onnx");
+    let out = Command::new(bin("rlshap"))
+        .args(["export-onnx"])
+        .arg(root().join("models/ddpg_longicontrol.safetensors"))
+        .arg(&onnx)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let model_arg = format!("model:={}", onnx.display());
+    let (seen, log) = launch_and_record(71, "demo.launch.yaml", dir.path(), &[&model_arg]);
+    let n = seen.terminal_step().expect("the route was finished");
+    assert!(n > 300, "{n} steps");
+    // (The demo's one WARN is monitor_node's genuine outside_background finding.)
+    assert!(!log.contains("ERROR"), "{log}");
+    let id = rlshap_node::model::load(None).unwrap().model_id();
+    let mut explained = 0;
+    for m in rlshap_bag::Bag::open(&dir.path().join("bag"))
+        .unwrap()
+        .messages()
+        .unwrap()
+    {
+        if m.topic.ends_with("/explanation") {
+            let e = Explanation::decode_cdr(&m.data).unwrap();
+            assert!(
+                e.additivity_residual.abs() <= 1e-6,
+                "step {}: residual {}",
+                e.step,
+                e.additivity_residual
+            );
+            let sum: f64 = e.base_value + e.shap_values.iter().sum::<f64>();
+            assert!((sum - e.model_output).abs() <= 1e-6);
+            assert!((e.model_output - e.policy_action).abs() < 1e-5);
+            assert_eq!(e.model_id, id, "the same actor as the safetensors file");
+            explained += 1;
+        }
+    }
+    assert_eq!(explained, n, "every non-terminal step explained in the bag");
+}
+
 /// The paper's own agent live (launch_configs/paper.launch.yaml): the 8-input actor drives
 /// the paper route over DDS and the explainer node's DeepSHAP answer for the paper's state
 /// gives the paper's Figure 4. The suite publishes the state before each action, so the

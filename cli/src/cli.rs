@@ -43,6 +43,10 @@ pub enum Command {
     /// Reproduce the paper's Figures 4 and 5 with its own agent: drive the paper route,
     /// explain every logged state with deep and exact SHAP, print the Figure-4 table.
     ReproducePaper(crate::commands::reproduce::ReproduceArgs),
+    /// Write an actor (safetensors) as an ONNX file for other tools.
+    ExportOnnx(crate::commands::onnx::ExportArgs),
+    /// Convert an ONNX actor made of dense layers into an rlshap safetensors actor.
+    ImportOnnx(crate::commands::onnx::ImportArgs),
 }
 
 impl Command {
@@ -61,6 +65,8 @@ impl Command {
             Command::Monitor(_) => "monitor",
             Command::MonitorValidate(_) => "monitor-validate",
             Command::ReproducePaper(_) => "reproduce-paper",
+            Command::ExportOnnx(_) => "export-onnx",
+            Command::ImportOnnx(_) => "import-onnx",
         }
     }
 }

@@ -245,6 +245,8 @@ fn seven_input_model(dir: &Path) -> (PathBuf, ActorModel) {
         input_max: ACTOR_FEATURES.iter().map(|f| f.bounds().1).collect(),
         background: None,
         metadata: BTreeMap::new(),
+        clip_appended: false,
+        onnx: None,
     };
     let path = dir.join("actor7.safetensors");
     model.save(&path).unwrap();

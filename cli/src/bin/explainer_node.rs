@@ -11,7 +11,12 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("explainer_node: error: {e:#}");
-            ExitCode::FAILURE
+            // A missing, corrupt or wrong-shaped model file is bad input.
+            if e.downcast_ref::<rlshap_nn::ModelError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

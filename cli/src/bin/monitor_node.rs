@@ -11,8 +11,10 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("monitor_node: error: {e:#}");
-            // A bad rules file is bad input.
-            if e.downcast_ref::<rlshap_monitor::RuleError>().is_some() {
+            // A bad rules file or model file is bad input.
+            if e.downcast_ref::<rlshap_monitor::RuleError>().is_some()
+                || e.downcast_ref::<rlshap_nn::ModelError>().is_some()
+            {
                 ExitCode::from(2)
             } else {
                 ExitCode::FAILURE

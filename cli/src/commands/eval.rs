@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// Actor model file (safetensors; the rlshap format or the paper's actor). Input bounds
+    /// Actor model file (safetensors: the rlshap format or the paper's actor; or ONNX). Input bounds
     /// must be sane: |bound| ≤ 1e6 and max − min ≥ 1e-3 per feature.
     #[arg(value_name = "MODEL")]
     pub model: PathBuf,
@@ -32,7 +32,7 @@ pub struct EvalArgs {
 }
 
 pub fn run(a: EvalArgs) -> Result<()> {
-    let model = ActorModel::load(&a.model).map_err(input)?;
+    let model = rlshap_onnx::load_actor(&a.model).map_err(input)?;
     let feats = features_by_name(&model.feature_names)
         .map_err(|e| input(format!("{}: {e}", a.model.display())))?;
     if a.episodes == 0 {

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use rlshap_nn::model::ActorModel;
 use rlshap_shap::states::{parse_states_csv, FeatureColumn, StatesTable};
-use rlshap_shap::{build_actor_explainer, BackgroundSet, Explanation, Method, Options};
+use rlshap_shap::{BackgroundSet, Explanation, Method, Options};
 use rlshap_sim::Feature;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -16,7 +16,8 @@ pub use rlshap_shap::Precision;
 
 #[derive(Debug, Args)]
 pub struct ExplainArgs {
-    /// Actor model file (safetensors). Input bounds must be sane: |bound| ≤ 1e6 and
+    /// Actor model file: safetensors, or ONNX (`.onnx`, with the `rlshap.*` metadata or a
+    /// sidecar `FILE.onnx.json`; see core/onnx). Input bounds must be sane: |bound| ≤ 1e6 and
     /// max − min ≥ 1e-3 per feature.
     #[arg(long, value_name = "MODEL")]
     pub model: PathBuf,
@@ -93,7 +94,7 @@ pub fn run(a: ExplainArgs) -> Result<()> {
     if a.threads == Some(0) {
         return Err(input("--threads 0: at least one thread is needed"));
     }
-    let model = ActorModel::load(&a.model).map_err(input)?;
+    let model = rlshap_onnx::load_actor(&a.model).map_err(input)?;
     let m = model.n_inputs();
     if model.feature_names.len() != m {
         return Err(input(format!(
@@ -162,11 +163,12 @@ pub fn run(a: ExplainArgs) -> Result<()> {
     let per_state = threads > 1 && n >= threads;
     let start = Instant::now();
     let explanations: Vec<Explanation> = rlshap_shap::with_threads(Some(threads), || {
-        build_actor_explainer(method, &model.actor, a.precision, &bg, &opts)?
+        rlshap_onnx::build_explainer(method, &model, a.precision, &bg, &opts)
+            .map_err(|e| input(format!("{}: {e}", a.model.display())))?
             .explain_many(&xs, per_state)
+            .map_err(input)
     })
-    .map_err(input)?
-    .map_err(input)?;
+    .map_err(input)??;
     let secs = start.elapsed().as_secs_f64();
 
     let csv = to_csv(&model.feature_names, &states, &explanations);

@@ -5,6 +5,7 @@ pub mod launch;
 pub mod monitor;
 pub mod monitor_validate;
 pub mod msgs;
+pub mod onnx;
 pub mod plot;
 pub mod reproduce;
 pub mod rollout;
@@ -26,5 +27,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Monitor(a) => monitor::run(a),
         Command::MonitorValidate(a) => monitor_validate::run(a),
         Command::ReproducePaper(a) => reproduce::run(a),
+        Command::ExportOnnx(a) => onnx::export(a),
+        Command::ImportOnnx(a) => onnx::import(a),
     }
 }

@@ -18,7 +18,7 @@ use rlshap_nn::ActorModel;
 use rlshap_plot::{Route, RouteStep, StateSelector, StepExplanation};
 use rlshap_shap::states::{StatesFormat, StatesTable};
 use rlshap_shap::Precision;
-use rlshap_shap::{build_actor_explainer, BackgroundSet, Explanation, Method, Options};
+use rlshap_shap::{BackgroundSet, Explanation, Method, Options};
 use rlshap_sim::{Env, EnvConfig, Feature, Track};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -208,7 +208,7 @@ fn load_model(path: Option<&Path>) -> Result<(ActorModel, bool)> {
     match path {
         None => Ok((paper, true)),
         Some(p) => {
-            let m = ActorModel::load(p).map_err(input)?;
+            let m = rlshap_onnx::load_actor(p).map_err(input)?;
             let is_paper = m.model_id() == paper.model_id();
             Ok((m, is_paper))
         }
@@ -265,7 +265,8 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
 
     let t = Instant::now();
     let deep = rlshap_shap::with_threads(Some(threads), || {
-        build_actor_explainer(Method::Deep, &model.actor, Precision::F32, &bg, &opts)?
+        rlshap_onnx::build_explainer(Method::Deep, &model, Precision::F32, &bg, &opts)
+            .map_err(|e| input(format!("{src}: {e}")))?
             .explain_many(&xs, true)
     })
     .map_err(input)?
@@ -278,7 +279,8 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
 
     let t = Instant::now();
     let exact = rlshap_shap::with_threads(Some(threads), || {
-        build_actor_explainer(Method::Exact, &model.actor, a.precision, &bg, &opts)?
+        rlshap_onnx::build_explainer(Method::Exact, &model, a.precision, &bg, &opts)
+            .map_err(|e| input(format!("{src}: {e}")))?
             .explain_many(&xs, true)
     })
     .map_err(input)?
@@ -300,7 +302,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             parallel_coalitions: true,
             ..Options::default()
         };
-        build_actor_explainer(Method::Exact, &model.actor, Precision::F64, &bg, &o)?.explain(x)
+        rlshap_onnx::build_explainer(Method::Exact, &model, Precision::F64, &bg, &o)?.explain(x)
     })
     .map_err(input)?
     .map_err(input)?;

@@ -420,6 +420,8 @@ impl Trainer {
             input_max: ACTOR_FEATURES.iter().map(|f| f.bounds().1).collect(),
             background,
             metadata,
+            clip_appended: false,
+            onnx: None,
         }
     }
 

@@ -12,6 +12,6 @@ pub mod tensor_file;
 mod train;
 
 pub use mlp::{Activation, Layer, Mlp};
-pub use model::{ActorModel, Background, ModelError};
+pub use model::{ActorModel, Background, ExternalNet, ModelError, OnnxSource};
 pub use scalar::Scalar;
 pub use train::{Adam, Grads, Workspace};

@@ -32,6 +32,13 @@ impl Activation {
             Activation::Tanh => "tanh",
         }
     }
+
+    /// The activation of a [`Activation::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Activation::Identity, Activation::Relu, Activation::Tanh]
+            .into_iter()
+            .find(|a| a.name() == name)
+    }
 }
 
 /// One dense layer: `y = act(x · weightᵀ + bias)`.

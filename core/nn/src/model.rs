@@ -17,6 +17,12 @@
 //! and, written by the trainer, `format` = `rlshap-actor-v1`, `rlshap_version`, `config`,
 //! `seed`, `steps`, `eval_mean_return`, `architecture`. The network is
 //! `tanh(out(relu(l2(relu(l1(x))))))` with `x = (raw − input_min) / (input_max − input_min)`.
+//!
+//! Dense chains of other depths (from ONNX, `rlshap import-onnx`) use the same format with
+//! hidden layers `l1 … lK` and an `activations` metadata entry (JSON array, one of `relu`,
+//! `tanh`, `identity` per layer); without it every hidden layer is ReLU and `out` is tanh.
+//! An actor may also be evaluated outside this crate ([`ExternalNet`], an ONNX graph that is
+//! not a dense chain); then `actor` has no layers and [`ActorModel::act`] calls the graph.
 
 use crate::tensor_file::{TensorReader, TensorWriter};
 use crate::{Activation, Layer, Mlp};
@@ -24,19 +30,77 @@ use nalgebra::{DMatrix, DVector};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// The format tag written to `__metadata__["format"]`.
 pub const FORMAT: &str = "rlshap-actor-v1";
 
 /// Metadata keys that [`ActorModel`] keeps in its own fields.
-const FIELD_KEYS: [&str; 3] = ["feature_names", "input_min", "input_max"];
+const FIELD_KEYS: [&str; 5] = [
+    "feature_names",
+    "input_min",
+    "input_max",
+    "activations",
+    CLIP_KEY,
+];
+/// Metadata flag (`"true"`): the actor's last two layers clip the output to [−1, 1]
+/// (appended to an ONNX graph's unbounded output, see [`ActorModel::output`]).
+const CLIP_KEY: &str = "output_clip_appended";
 
 /// The largest magnitude a model's input bound may have (1e6: a million m, m/s or m/s²).
 pub const MAX_BOUND: f64 = 1e6;
 /// The smallest `input_max − input_min` (1e-3): a narrower span overflows the normalized
 /// input in f32 for ordinary values.
 pub const MIN_SPAN: f64 = 1e-3;
-const LAYER_NAMES: [&str; 3] = ["l1", "l2", "out"];
+/// The most dense layers an actor may have.
+pub const MAX_LAYERS: usize = 64;
+
+/// The tensor-name stem of layer `i` of `n`: `l1 … l(n−1)`, then `out`.
+fn layer_name(i: usize, n: usize) -> String {
+    if i + 1 == n {
+        "out".into()
+    } else {
+        format!("l{}", i + 1)
+    }
+}
+
+/// An actor network evaluated outside this crate (an ONNX graph that is not a chain of dense
+/// layers). Its input is the min-max normalized state, like [`ActorModel::actor`]'s.
+pub trait ExternalNet: Send + Sync + std::fmt::Debug {
+    /// Number of inputs.
+    fn n_inputs(&self) -> usize;
+    /// The graph's output (not clipped) for each of `rows` normalized inputs (row-major
+    /// `[rows, n_inputs]`) into `out[..rows]`; NaN for a row the graph could not evaluate.
+    fn eval(&self, x: &[f64], rows: usize, out: &mut [f64]);
+    /// What keeps it from being a dense chain (e.g. "node 'conv0' (Conv)").
+    fn not_dense(&self) -> &str;
+    /// A stable id of the graph (hex digest of the file).
+    fn digest(&self) -> &str;
+}
+
+/// Where an actor loaded from ONNX came from and how it runs.
+#[derive(Debug, Clone)]
+pub struct OnnxSource {
+    /// The ONNX file.
+    pub file: PathBuf,
+    /// SHA-256 of the file, hex.
+    pub sha256: String,
+    /// `Some`: the graph is not a dense chain and runs through this evaluator (then
+    /// `ActorModel::actor` has no layers).
+    pub graph: Option<Arc<dyn ExternalNet>>,
+}
+
+impl PartialEq for OnnxSource {
+    fn eq(&self, o: &Self) -> bool {
+        self.file == o.file
+            && self.sha256 == o.sha256
+            && match (&self.graph, &o.graph) {
+                (None, None) => true,
+                (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+                _ => false,
+            }
+    }
+}
 
 /// A model file could not be read, parsed or written; the message names the file.
 #[derive(Debug, thiserror::Error)]
@@ -86,6 +150,11 @@ pub struct ActorModel {
     pub background: Option<Background>,
     /// All other `__metadata__` entries.
     pub metadata: BTreeMap<String, String>,
+    /// The actor's last two layers are a clip of the output to [−1, 1] appended by the ONNX
+    /// loader (the graph's own output was not bounded); [`ActorModel::output`] leaves them out.
+    pub clip_appended: bool,
+    /// Set when the actor was loaded from an ONNX file.
+    pub onnx: Option<OnnxSource>,
 }
 
 impl ActorModel {
@@ -104,15 +173,23 @@ impl ActorModel {
     /// Parses and validates a model from the bytes of a file.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
         let r = TensorReader::parse(bytes)?;
+        let mut n_hidden = 0usize;
         for name in r.names() {
-            let known = LAYER_NAMES
-                .iter()
-                .any(|l| name == format!("actor.{l}.weight") || name == format!("actor.{l}.bias"))
+            let layer = name
+                .strip_prefix("actor.")
+                .and_then(|n| n.strip_suffix(".weight").or_else(|| n.strip_suffix(".bias")));
+            let hidden = layer
+                .and_then(|l| l.strip_prefix('l'))
+                .filter(|d| !d.is_empty() && d.len() <= 3 && !d.starts_with('0'))
+                .and_then(|d| d.parse::<usize>().ok());
+            let known = layer == Some("out")
+                || hidden.is_some()
                 || name == "background.states"
                 || name == "background.weights";
             if !known {
                 return Err(format!("unexpected tensor '{name}'"));
             }
+            n_hidden = n_hidden.max(hidden.unwrap_or(0));
         }
         let mut meta = r.metadata.clone();
         if let Some(f) = meta.get("format") {
@@ -125,13 +202,44 @@ impl ActorModel {
         let feature_names: Vec<String> = json_meta(&meta, "feature_names")?;
         let input_min: Vec<f64> = json_meta(&meta, "input_min")?;
         let input_max: Vec<f64> = json_meta(&meta, "input_max")?;
+        // Without `activations` the v1 network: l1, l2 (ReLU), out (tanh).
+        let activations: Vec<Activation> = match meta.get("activations") {
+            None => vec![Activation::Relu, Activation::Relu, Activation::Tanh],
+            Some(_) => {
+                let names: Vec<String> = json_meta(&meta, "activations")?;
+                if !(2..=MAX_LAYERS).contains(&names.len()) {
+                    return Err(format!(
+                        "metadata key 'activations' names {} activations, expected 2 to {MAX_LAYERS} (one per layer)",
+                        names.len()
+                    ));
+                }
+                names
+                    .iter()
+                    .map(|n| {
+                        Activation::from_name(n).ok_or_else(|| {
+                            format!(
+                                "metadata key 'activations': unknown activation '{n}' (relu, tanh or identity)"
+                            )
+                        })
+                    })
+                    .collect::<Result<_, _>>()?
+            }
+        };
+        let n_layers = activations.len();
+        if n_hidden + 1 > n_layers {
+            return Err(format!(
+                "unexpected tensor 'actor.l{n_hidden}.weight': the actor has {n_layers} layers (metadata 'activations')"
+            ));
+        }
+        let clip_appended = meta.get(CLIP_KEY).is_some_and(|v| v == "true");
         for k in FIELD_KEYS {
             meta.remove(k);
         }
 
-        let mut layers = Vec::with_capacity(3);
+        let mut layers = Vec::with_capacity(n_layers);
         let mut n_prev: Option<usize> = None;
-        for (i, l) in LAYER_NAMES.iter().enumerate() {
+        for (i, activation) in activations.into_iter().enumerate() {
+            let l = layer_name(i, n_layers);
             let wname = format!("actor.{l}.weight");
             let bname = format!("actor.{l}.bias");
             let (ws, w) = r.f32(&wname, None)?;
@@ -148,7 +256,7 @@ impl ActorModel {
                     ));
                 }
             }
-            if i == 2 && n_out != 1 {
+            if i + 1 == n_layers && n_out != 1 {
                 return Err(format!(
                     "tensor '{wname}' has shape {ws:?}, expected [1, {n_in}] (one action)"
                 ));
@@ -172,11 +280,7 @@ impl ActorModel {
             layers.push(Layer {
                 weight: DMatrix::from_row_slice(n_out, n_in, &w),
                 bias: DVector::from_vec(b),
-                activation: if i == 2 {
-                    Activation::Tanh
-                } else {
-                    Activation::Relu
-                },
+                activation,
             });
             n_prev = Some(n_out);
         }
@@ -214,6 +318,8 @@ impl ActorModel {
             input_max,
             background,
             metadata: meta,
+            clip_appended,
+            onnx: None,
         };
         m.validate()?;
         Ok(m)
@@ -222,8 +328,16 @@ impl ActorModel {
     /// The file's bytes (after validation).
     pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
         self.validate()?;
+        if let Some(g) = self.onnx.as_ref().and_then(|o| o.graph.as_ref()) {
+            return Err(format!(
+                "the actor is an ONNX graph that is not a chain of dense layers ({}); only dense chains can be written as safetensors",
+                g.not_dense()
+            ));
+        }
         let mut w = TensorWriter::new();
-        for (l, name) in self.actor.layers.iter().zip(LAYER_NAMES) {
+        let n_layers = self.actor.layers.len();
+        for (i, l) in self.actor.layers.iter().enumerate() {
+            let name = layer_name(i, n_layers);
             // Column-major [out, in] storage; PyTorch wants row-major [out, in].
             let t = l.weight.transpose();
             w.f32(
@@ -251,13 +365,40 @@ impl ActorModel {
             .chain(self.actor.layers.iter().map(Layer::n_out))
             .map(|n| n.to_string())
             .collect();
-        w.metadata.insert(
-            "architecture".into(),
-            format!(
-                "{} (ReLU hidden, tanh output; weight [out, in], y = x @ weight.T + bias)",
-                sizes.join(" -> ")
-            ),
-        );
+        let default_acts = self.actor.layers.iter().enumerate().all(|(i, l)| {
+            l.activation
+                == if i + 1 == n_layers {
+                    Activation::Tanh
+                } else {
+                    Activation::Relu
+                }
+        }) && n_layers == 3;
+        if default_acts {
+            w.metadata.insert(
+                "architecture".into(),
+                format!(
+                    "{} (ReLU hidden, tanh output; weight [out, in], y = x @ weight.T + bias)",
+                    sizes.join(" -> ")
+                ),
+            );
+        } else {
+            let acts: Vec<&str> = self.actor.layers.iter().map(|l| l.activation.name()).collect();
+            w.metadata.insert(
+                "architecture".into(),
+                format!(
+                    "{} (activations {}; weight [out, in], y = x @ weight.T + bias)",
+                    sizes.join(" -> "),
+                    acts.join(", ")
+                ),
+            );
+            w.metadata.insert(
+                "activations".into(),
+                serde_json::to_string(&acts).map_err(|e| e.to_string())?,
+            );
+        }
+        if self.clip_appended {
+            w.metadata.insert(CLIP_KEY.into(), "true".into());
+        }
         w.metadata.insert(
             "feature_names".into(),
             serde_json::to_string(&self.feature_names).map_err(|e| e.to_string())?,
@@ -276,30 +417,41 @@ impl ActorModel {
     /// Checks the invariants that [`ActorModel::load`] guarantees.
     pub fn validate(&self) -> Result<(), String> {
         let layers = &self.actor.layers;
-        if layers.len() != 3 {
-            return Err(format!("actor has {} layers, expected 3", layers.len()));
+        let graph = self.onnx.as_ref().and_then(|o| o.graph.as_ref());
+        let n_layers = layers.len();
+        match graph {
+            Some(_) if n_layers != 0 => {
+                return Err("an actor evaluated by an external graph has no dense layers".into())
+            }
+            None if !(2..=MAX_LAYERS).contains(&n_layers) => {
+                return Err(format!(
+                    "actor has {n_layers} layers, expected 2 to {MAX_LAYERS}"
+                ))
+            }
+            _ => {}
         }
         for (i, pair) in layers.windows(2).enumerate() {
             if pair[1].n_in() != pair[0].n_out() {
                 return Err(format!(
                     "layer {} has {} inputs but layer {} has {} outputs",
-                    LAYER_NAMES[i + 1],
+                    layer_name(i + 1, n_layers),
                     pair[1].n_in(),
-                    LAYER_NAMES[i],
+                    layer_name(i, n_layers),
                     pair[0].n_out()
                 ));
             }
         }
-        for (l, name) in layers.iter().zip(LAYER_NAMES) {
+        for (i, l) in layers.iter().enumerate() {
             if l.bias.len() != l.n_out() {
                 return Err(format!(
-                    "layer {name}: bias length {} != {} outputs",
+                    "layer {}: bias length {} != {} outputs",
+                    layer_name(i, n_layers),
                     l.bias.len(),
                     l.n_out()
                 ));
             }
         }
-        if self.actor.n_outputs() != 1 {
+        if graph.is_none() && self.actor.n_outputs() != 1 {
             return Err(format!(
                 "actor has {} outputs, expected 1",
                 self.actor.n_outputs()
@@ -308,7 +460,7 @@ impl ActorModel {
         if !self.actor.is_finite() {
             return Err("actor weights contain NaN or infinity".into());
         }
-        let n_in = self.actor.n_inputs();
+        let n_in = self.n_inputs();
         if self.feature_names.len() != n_in {
             return Err(format!(
                 "feature_names has {} names but the actor has {n_in} inputs",
@@ -374,7 +526,15 @@ impl ActorModel {
 
     /// Number of actor inputs.
     pub fn n_inputs(&self) -> usize {
-        self.actor.n_inputs()
+        match self.graph() {
+            Some(g) => g.n_inputs(),
+            None => self.actor.n_inputs(),
+        }
+    }
+
+    /// The external graph that evaluates this actor, if it is not a dense chain.
+    pub fn graph(&self) -> Option<&Arc<dyn ExternalNet>> {
+        self.onnx.as_ref().and_then(|o| o.graph.as_ref())
     }
 
     /// `(raw − min) / (max − min)` per feature, not clipped. `raw` and `out` hold
@@ -390,25 +550,61 @@ impl ActorModel {
         }
     }
 
-    /// The action (tanh output in [−1, 1]) for one raw state of `n_inputs` values.
+    /// The action for one raw state of `n_inputs` values: the network's output, in [−1, 1]
+    /// (tanh, or the clip an ONNX actor's unbounded output gets). NaN when it cannot be
+    /// computed.
     pub fn act(&self, raw: &[f64]) -> f64 {
-        let x: Vec<f32> = raw
+        if let Some(g) = self.graph() {
+            return self.graph_output(g, raw).clamp(-1.0, 1.0);
+        }
+        self.forward_layers(raw, self.actor.layers.len())
+    }
+
+    /// The network's own output for one raw state, before the clip to [−1, 1] that an ONNX
+    /// actor with an unbounded output gets (for other actors the same as [`ActorModel::act`]).
+    pub fn output(&self, raw: &[f64]) -> f64 {
+        if let Some(g) = self.graph() {
+            return self.graph_output(g, raw);
+        }
+        let n = self.actor.layers.len();
+        self.forward_layers(raw, if self.clip_appended { n.saturating_sub(2) } else { n })
+    }
+
+    fn graph_output(&self, g: &Arc<dyn ExternalNet>, raw: &[f64]) -> f64 {
+        if raw.len() != g.n_inputs() {
+            return f64::NAN;
+        }
+        let mut x = vec![0.0; raw.len()];
+        self.normalize(raw, &mut x);
+        let mut y = [f64::NAN];
+        g.eval(&x, 1, &mut y);
+        y[0]
+    }
+
+    fn forward_layers(&self, raw: &[f64], n_layers: usize) -> f64 {
+        let mut x: Vec<f32> = raw
             .iter()
             .zip(self.input_min.iter().zip(&self.input_max))
             .map(|(r, (lo, hi))| ((r - lo) / (hi - lo)) as f32)
             .collect();
-        if x.len() != self.n_inputs() {
+        if x.len() != self.n_inputs() || n_layers == 0 {
             return f64::NAN;
         }
-        self.actor
-            .forward(&x)
-            .first()
-            .map_or(f64::NAN, |&y| y as f64)
+        for l in &self.actor.layers[..n_layers] {
+            let mut y = vec![0.0f32; l.n_out()];
+            l.forward_into(&x, 1, &mut y);
+            x = y;
+        }
+        x.first().map_or(f64::NAN, |&y| y as f64)
     }
 
     /// A short stable id: the metadata `name` (or `actor`) and the first 8 hex digits of the
     /// SHA-256 of the weights (layer shapes and little-endian f32 values, PyTorch layout).
     pub fn model_id(&self) -> String {
+        let name = self.metadata.get("name").map_or("actor", String::as_str);
+        if let Some(g) = self.graph() {
+            return format!("{name}-{}", g.digest().get(..8).unwrap_or(g.digest()));
+        }
         let mut h = Sha256::new();
         for l in &self.actor.layers {
             h.update((l.n_out() as u64).to_le_bytes());
@@ -422,7 +618,6 @@ impl ActorModel {
         }
         let d = h.finalize();
         let hex: String = d.iter().take(4).map(|b| format!("{b:02x}")).collect();
-        let name = self.metadata.get("name").map_or("actor", String::as_str);
         format!("{name}-{hex}")
     }
 }

@@ -35,6 +35,8 @@ fn small_model() -> ActorModel {
             weights: Some(vec![0.25, 0.75]),
         }),
         metadata,
+        clip_appended: false,
+        onnx: None,
     }
 }
 

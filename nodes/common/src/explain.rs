@@ -36,6 +36,14 @@ pub fn background(model: &ActorModel, csv: Option<&Path>) -> Result<BackgroundSe
     BackgroundSet::new(m, norm, weights).map_err(|e| anyhow!("background: {e}"))
 }
 
+/// How the model is named in messages: its ONNX file, or its id.
+fn source(model: &ActorModel) -> String {
+    match &model.onnx {
+        Some(o) => o.file.display().to_string(),
+        None => model.model_id(),
+    }
+}
+
 /// CSV column names of the model inputs: the feature name, or the simulator's reference-CSV
 /// spelling (`current_limit`, as in rollout CSVs).
 pub fn feature_columns(names: &[String]) -> Vec<rlshap_shap::states::FeatureColumn> {
@@ -67,6 +75,6 @@ pub fn build(
         seed: 0,
         parallel_coalitions: parallel,
     };
-    rlshap_shap::build_actor_explainer(method, &model.actor, precision, bg, &opts)
-        .map_err(|e| anyhow!("{} explainer: {e}", method.name()))
+    rlshap_onnx::build_explainer(method, model, precision, bg, &opts)
+        .map_err(|e| anyhow!("{} explainer of {}: {e}", method.name(), source(model)))
 }

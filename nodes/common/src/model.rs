@@ -1,7 +1,7 @@
 //! Loading the actor: from a file, or the shipped actor embedded in the binaries.
 
 use anyhow::{anyhow, Result};
-use rlshap_nn::model::ActorModel;
+use rlshap_nn::model::{ActorModel, ModelError};
 use std::path::Path;
 
 /// Name of the embedded default actor.
@@ -14,14 +14,17 @@ pub fn paper_actor_path() -> std::path::PathBuf {
         .join("../../models/paper_ddpg_actor.safetensors")
 }
 
-/// Loads `path`, or the embedded default actor (our trained DDPG actor) when `None`. Errors
+/// Loads `path` (safetensors or ONNX, by the file), or the embedded default actor (our trained DDPG actor) when `None`. Errors
 /// name the file; every feature the model asks for must be one the simulator publishes.
 pub fn load(path: Option<&Path>) -> Result<ActorModel> {
     match path {
         Some(p) => {
-            let m = ActorModel::load(p).map_err(|e| anyhow!("{e}"))?;
-            crate::features::resolve(&m.feature_names)
-                .map_err(|e| anyhow!("{}: {e}", p.display()))?;
+            // A `ModelError` (the file and the problem): the node binaries exit 2 on it.
+            let m = rlshap_onnx::load_actor(p)?;
+            crate::features::resolve(&m.feature_names).map_err(|e| ModelError {
+                path: p.to_path_buf(),
+                problem: e.to_string(),
+            })?;
             Ok(m)
         }
         None => {

@@ -35,7 +35,8 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Parser)]
 #[command(name = "explainer_node", version, about)]
 pub struct Args {
-    /// Actor model file (safetensors); default (or ""): the shipped actor embedded in the binary.
+    /// Actor model file (safetensors, or ONNX: `.onnx` with `rlshap.*` metadata or a sidecar
+    /// `FILE.onnx.json`); default (or ""): the shipped actor embedded in the binary.
     #[arg(long)]
     pub model: Option<String>,
     /// Explanation method.

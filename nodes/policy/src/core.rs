@@ -42,6 +42,8 @@ pub struct PolicyCore {
     pub implausible: u64,
     /// Commands for plausible states outside the training range.
     pub outside_training: u64,
+    /// Actor outputs outside [−1, 1] (an ONNX graph's unbounded output), clipped.
+    pub clipped: u64,
 }
 
 pub enum Input {
@@ -71,6 +73,7 @@ impl PolicyCore {
             commands: 0,
             implausible: 0,
             outside_training: 0,
+            clipped: 0,
         })
     }
 
@@ -165,6 +168,12 @@ impl PolicyCore {
             }
             Verdict::Nominal | Verdict::OutsideTraining(_) => {
                 let a = self.model.act(&raw);
+                // The graph's own output, before the clip an unbounded ONNX output gets.
+                let y = if self.model.clip_appended || self.model.graph().is_some() {
+                    self.model.output(&raw)
+                } else {
+                    a
+                };
                 if a.is_finite() {
                     if let Some(why) = verdict.describe() {
                         self.outside_training += 1;
@@ -172,6 +181,20 @@ impl PolicyCore {
                             "episode {} step {}: {why}",
                             state.episode, state.step
                         ));
+                    }
+                    if y.is_finite() && y.abs() > 1.0 {
+                        self.clipped += 1;
+                        let note = format!(
+                            "episode {} step {}: the actor's output {y} is outside [-1, 1], clipped to {} ({} clipped so far)",
+                            state.episode,
+                            state.step,
+                            a.clamp(-1.0, 1.0),
+                            self.clipped
+                        );
+                        warning = Some(match warning {
+                            Some(w) => format!("{w}; {note}"),
+                            None => note,
+                        });
                     }
                     (a.clamp(-1.0, 1.0), None)
                 } else {

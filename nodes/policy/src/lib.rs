@@ -24,7 +24,8 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Parser)]
 #[command(name = "policy_node", version, about)]
 pub struct Args {
-    /// Actor model file (safetensors); default (or ""): the shipped actor embedded in the binary.
+    /// Actor model file (safetensors, or ONNX: `.onnx` with `rlshap.*` metadata or a sidecar
+    /// `FILE.onnx.json`); default (or ""): the shipped actor embedded in the binary.
     #[arg(long)]
     pub model: Option<String>,
     /// Action sent when the input is invalid (0 coasts, −1 brakes fully).
@@ -69,6 +70,7 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
             .value("fallbacks", core.fallbacks)
             .value("implausible_inputs", core.implausible)
             .value("outside_training_range", core.outside_training)
+            .value("clipped_outputs", core.clipped)
             .value("state_jumps", core.jumps())
             .value("unjoined_steps", core.unjoined())
             .value("undecodable_samples", undecodable)
