@@ -62,6 +62,7 @@ CASES = {
     "gemm_relu_1x40_identity_out": (lambda: om.dense(3, [7, 40, 1], ["relu", "identity"]), True),
     "cleanrl_scaled": (lambda: om.dense(4, [7, 24, 24, 1], ["relu", "relu", "tanh"],
                                         scale=1.5, shift=0.2), True),
+    "linear_tanh_one_layer": (lambda: om.dense(9, [7, 1], ["tanh"]), True),
     "fixed_batch_1": (lambda: om.dense(5, [7, 8, 1], ["relu", "tanh"], batch=1), True),
     "raw_inputs": (lambda: om.raw_input_chain(6) + (None,), False),
 }

@@ -207,9 +207,9 @@ impl ActorModel {
             None => vec![Activation::Relu, Activation::Relu, Activation::Tanh],
             Some(_) => {
                 let names: Vec<String> = json_meta(&meta, "activations")?;
-                if !(2..=MAX_LAYERS).contains(&names.len()) {
+                if !(1..=MAX_LAYERS).contains(&names.len()) {
                     return Err(format!(
-                        "metadata key 'activations' names {} activations, expected 2 to {MAX_LAYERS} (one per layer)",
+                        "metadata key 'activations' names {} activations, expected 1 to {MAX_LAYERS} (one per layer)",
                         names.len()
                     ));
                 }
@@ -423,9 +423,9 @@ impl ActorModel {
             Some(_) if n_layers != 0 => {
                 return Err("an actor evaluated by an external graph has no dense layers".into())
             }
-            None if !(2..=MAX_LAYERS).contains(&n_layers) => {
+            None if !(1..=MAX_LAYERS).contains(&n_layers) => {
                 return Err(format!(
-                    "actor has {n_layers} layers, expected 2 to {MAX_LAYERS}"
+                    "actor has {n_layers} layers, expected 1 to {MAX_LAYERS}"
                 ))
             }
             _ => {}

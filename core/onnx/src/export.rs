@@ -18,7 +18,13 @@ pub const IR_VERSION: i64 = 7;
 
 /// Metadata entries not copied as plain properties (the exporter writes them as `rlshap.*`
 /// or they describe the safetensors file).
-const OWN: [&str; 4] = ["format", "architecture", "name", "feature_units"];
+const OWN: [&str; 5] = [
+    "format",
+    "architecture",
+    "name",
+    "feature_units",
+    "onnx_producer",
+];
 
 fn value_info(name: &str, m: i64) -> pb::ValueInfoProto {
     use pb::tensor_shape_proto::{dimension::Value as D, Dimension};

@@ -59,9 +59,9 @@ fn export_then_load_is_the_same_actor() {
     // A second export of the import gives the same bytes.
     let out2 = dir.path().join("again.onnx");
     rlshap_onnx::export(&again, &out2).expect("export 2");
-    assert_eq!(
-        std::fs::read(&path).expect("read"),
-        std::fs::read(&out2).expect("read")
+    assert!(
+        std::fs::read(&path).expect("read") == std::fs::read(&out2).expect("read"),
+        "re-export differs"
     );
 }
 

@@ -23,8 +23,13 @@ pub fn background(model: &ActorModel, csv: Option<&Path>) -> Result<BackgroundSe
         None => match &model.background {
             Some(b) if !b.is_empty() => (b.states.clone(), b.weights.clone()),
             _ => bail!(
-                "the model {} stores no background set: pass a background CSV",
-                model.model_id()
+                "the model {} stores no background set: pass a background CSV{}",
+                source(model),
+                if model.onnx.is_some() {
+                    " (or add 'rlshap.background_states' to the ONNX metadata or its sidecar)"
+                } else {
+                    ""
+                }
             ),
         },
     };
