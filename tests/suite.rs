@@ -303,13 +303,21 @@ fn demo_with_an_onnx_actor_records_additive_explanations() {
         .arg(&onnx)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let model_arg = format!("model:={}", onnx.display());
     let (seen, log) = launch_and_record(71, "demo.launch.yaml", dir.path(), &[&model_arg]);
     let n = seen.terminal_step().expect("the route was finished");
     assert!(n > 300, "{n} steps");
-    // (The demo's one WARN is monitor_node's genuine outside_background finding.)
-    assert!(!log.contains("ERROR"), "{log}");
+    for line in log.lines() {
+        assert!(
+            !line.contains(" WARN ") && !line.contains(" ERROR "),
+            "a clean ONNX demo run logged: {line}\n{log}"
+        );
+    }
     let id = rlshap_node::model::load(None).unwrap().model_id();
     let mut explained = 0;
     for m in rlshap_bag::Bag::open(&dir.path().join("bag"))

@@ -16,7 +16,11 @@ fn shipped() -> PathBuf {
 
 fn export(dir: &Path) -> PathBuf {
     let out = dir.join("shipped.onnx");
-    let o = rlshap(&["export-onnx", shipped().to_str().unwrap(), out.to_str().unwrap()]);
+    let o = rlshap(&[
+        "export-onnx",
+        shipped().to_str().unwrap(),
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     out
 }
@@ -30,7 +34,11 @@ fn export_import_round_trip_and_same_results() {
     let dir = tempfile::tempdir().unwrap();
     let onnx = export(dir.path());
     let back = dir.path().join("back.safetensors");
-    let o = rlshap(&["import-onnx", onnx.to_str().unwrap(), back.to_str().unwrap()]);
+    let o = rlshap(&[
+        "import-onnx",
+        onnx.to_str().unwrap(),
+        back.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let a = rlshap_nn::ActorModel::load(&shipped()).unwrap();
     let b = rlshap_nn::ActorModel::load(&back).unwrap();
@@ -82,7 +90,10 @@ fn bad_files() -> Vec<(PathBuf, &'static str)> {
         (d.join("two_inputs.onnx"), "2 inputs"),
         (d.join("output_width_2.onnx"), "2 values per state"),
         (d.join("external_data.onnx"), "external file"),
-        (d.join("no_metadata.onnx"), "rlshap.feature_names' is missing"),
+        (
+            d.join("no_metadata.onnx"),
+            "rlshap.feature_names' is missing",
+        ),
         (d.join("nan_weight.onnx"), "NaN"),
         (d.join("does_not_exist.onnx"), "No such file"),
     ]

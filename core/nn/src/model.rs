@@ -175,9 +175,10 @@ impl ActorModel {
         let r = TensorReader::parse(bytes)?;
         let mut n_hidden = 0usize;
         for name in r.names() {
-            let layer = name
-                .strip_prefix("actor.")
-                .and_then(|n| n.strip_suffix(".weight").or_else(|| n.strip_suffix(".bias")));
+            let layer = name.strip_prefix("actor.").and_then(|n| {
+                n.strip_suffix(".weight")
+                    .or_else(|| n.strip_suffix(".bias"))
+            });
             let hidden = layer
                 .and_then(|l| l.strip_prefix('l'))
                 .filter(|d| !d.is_empty() && d.len() <= 3 && !d.starts_with('0'))
@@ -382,7 +383,12 @@ impl ActorModel {
                 ),
             );
         } else {
-            let acts: Vec<&str> = self.actor.layers.iter().map(|l| l.activation.name()).collect();
+            let acts: Vec<&str> = self
+                .actor
+                .layers
+                .iter()
+                .map(|l| l.activation.name())
+                .collect();
             w.metadata.insert(
                 "architecture".into(),
                 format!(
@@ -567,7 +573,14 @@ impl ActorModel {
             return self.graph_output(g, raw);
         }
         let n = self.actor.layers.len();
-        self.forward_layers(raw, if self.clip_appended { n.saturating_sub(2) } else { n })
+        self.forward_layers(
+            raw,
+            if self.clip_appended {
+                n.saturating_sub(2)
+            } else {
+                n
+            },
+        )
     }
 
     fn graph_output(&self, g: &Arc<dyn ExternalNet>, raw: &[f64]) -> f64 {

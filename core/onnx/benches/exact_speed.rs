@@ -40,7 +40,8 @@ fn main() {
         .find_map(|a| a.parse().ok())
         .unwrap_or(5);
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let native = ActorModel::load(&root.join("models/ddpg_longicontrol.safetensors")).expect("actor");
+    let native =
+        ActorModel::load(&root.join("models/ddpg_longicontrol.safetensors")).expect("actor");
     let dir = std::env::temp_dir().join(format!("rlshap-onnx-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("tmp");
     let path = dir.join("shipped.onnx");
@@ -65,8 +66,15 @@ fn main() {
         rlshap_onnx::proto::Dim::Free("batch".into()),
         rlshap_onnx::proto::Dim::Fixed(m),
     ];
-    let net = TractNet::new(&proto, &dims, m, InputSpace::Normalized, String::new(), String::new())
-        .expect("tract");
+    let net = TractNet::new(
+        &proto,
+        &dims,
+        m,
+        InputSpace::Normalized,
+        String::new(),
+        String::new(),
+    )
+    .expect("tract");
     let ex_tract = ExactExplainer::for_model(GraphModel(Arc::new(net)), &bg).expect("tract exact");
     let (mut best_n, mut best_o, mut best_t) = (f64::MAX, f64::MAX, f64::MAX);
     for _ in 0..rounds {

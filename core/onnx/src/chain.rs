@@ -97,7 +97,10 @@ pub fn extract(g: &pb::GraphProto, input: &str, width: usize) -> Result<Vec<Dens
             continue;
         }
         if !node.domain.is_empty() && node.domain != "ai.onnx" {
-            return Err(nd(&format!("is from the operator domain '{}'", node.domain)));
+            return Err(nd(&format!(
+                "is from the operator domain '{}'",
+                node.domain
+            )));
         }
         let vars: Vec<(usize, &String)> = node
             .input
@@ -125,7 +128,10 @@ pub fn extract(g: &pb::GraphProto, input: &str, width: usize) -> Result<Vec<Dens
                     return Err(nd("multiplies the state from the right or transposes it"));
                 }
                 let b = konst(1).ok_or_else(|| nd("has no constant weight"))?;
-                let (alpha, beta) = (attr_f(node, "alpha", 1.0) as f64, attr_f(node, "beta", 1.0) as f64);
+                let (alpha, beta) = (
+                    attr_f(node, "alpha", 1.0) as f64,
+                    attr_f(node, "beta", 1.0) as f64,
+                );
                 let trans_b = attr_i(node, "transB", 0) != 0;
                 let mut d = matmul_layer(b, trans_b, cur_width).map_err(|e| nd(&e))?;
                 for w in &mut d.weight {
@@ -189,7 +195,11 @@ pub fn extract(g: &pb::GraphProto, input: &str, width: usize) -> Result<Vec<Dens
                 }
                 None
             }
-            _ => return Err(nd("is not a dense layer, Relu, Tanh or an elementwise affine map")),
+            _ => {
+                return Err(nd(
+                    "is not a dense layer, Relu, Tanh or an elementwise affine map",
+                ))
+            }
         };
         if let Some(d) = new_layer {
             cur_width = d.n_out;
@@ -228,7 +238,10 @@ pub fn extract(g: &pb::GraphProto, input: &str, width: usize) -> Result<Vec<Dens
 /// The layer `x · B` (or `x · Bᵀ` when `trans`) for a 2-D constant `B`.
 fn matmul_layer(b: &Const, trans: bool, width: usize) -> Result<Dense, String> {
     if b.dims.len() != 2 {
-        return Err(format!("has a weight of shape {:?}, expected 2 dimensions", b.dims));
+        return Err(format!(
+            "has a weight of shape {:?}, expected 2 dimensions",
+            b.dims
+        ));
     }
     let (rows, cols) = (b.dims[0], b.dims[1]);
     let (n_in, n_out) = if trans { (cols, rows) } else { (rows, cols) };

@@ -85,7 +85,11 @@ pub fn to_onnx_bytes(model: &ActorModel) -> Result<Vec<u8>, String> {
         let stem = format!("l{}", i + 1);
         let (w, b) = (format!("{stem}.weight"), format!("{stem}.bias"));
         // nalgebra's column-major [out, in] is the row-major [in, out]; PyTorch wants [out, in].
-        inits.push(tensor(&w, &[l.n_out(), l.n_in()], l.weight.transpose().as_slice()));
+        inits.push(tensor(
+            &w,
+            &[l.n_out(), l.n_in()],
+            l.weight.transpose().as_slice(),
+        ));
         inits.push(tensor(&b, &[l.n_out()], l.bias.as_slice()));
         let last = i + 1 == n;
         let act = match l.activation {
@@ -113,15 +117,19 @@ pub fn to_onnx_bytes(model: &ActorModel) -> Result<Vec<u8>, String> {
             } else {
                 format!("{stem}.a")
             };
-            nodes.push(node(op, &format!("{stem}.{}", op.to_lowercase()), &[&cur], &a));
+            nodes.push(node(
+                op,
+                &format!("{stem}.{}", op.to_lowercase()),
+                &[&cur],
+                &a,
+            ));
             cur = a;
         }
     }
     let units = match model.metadata.get("feature_units") {
-        Some(s) => Some(
-            serde_json::from_str::<Vec<String>>(s)
-                .map_err(|e| format!("metadata 'feature_units' is not a JSON array of strings: {e}"))?,
-        ),
+        Some(s) => Some(serde_json::from_str::<Vec<String>>(s).map_err(|e| {
+            format!("metadata 'feature_units' is not a JSON array of strings: {e}")
+        })?),
         None => None,
     };
     let meta = ActorMeta {

@@ -25,7 +25,10 @@ pub enum Batch {
 pub enum InputSpace {
     Normalized,
     /// Raw values `min + x · (max − min)`.
-    Raw { min: Vec<f64>, span: Vec<f64> },
+    Raw {
+        min: Vec<f64>,
+        span: Vec<f64>,
+    },
 }
 
 /// A runnable ONNX graph of one input `[.., M]` and one output (one value per row).
@@ -56,7 +59,9 @@ fn guarded<T>(what: &str, f: impl FnOnce() -> TractResult<T>) -> Result<T, Strin
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(format!("{what}: {}", chain_text(&e))),
-        Err(_) => Err(format!("{what}: the ONNX runtime (tract) failed on this graph")),
+        Err(_) => Err(format!(
+            "{what}: the ONNX runtime (tract) failed on this graph"
+        )),
     }
 }
 
@@ -140,9 +145,9 @@ impl TractNet {
                     _ => Tensor::from_shape(&[take, m], &buf[..take * m])?,
                 };
                 let res = self.plan.run(tvec!(input.into()))?;
-                let t = res
-                    .first()
-                    .ok_or_else(|| tract_onnx::tract_core::internal::format_err!("the graph returned no output"))?;
+                let t = res.first().ok_or_else(|| {
+                    tract_onnx::tract_core::internal::format_err!("the graph returned no output")
+                })?;
                 let t = t.cast_to::<f32>()?;
                 Ok((t.shape().to_vec(), t.as_slice::<f32>()?.to_vec()))
             })?;

@@ -28,7 +28,7 @@ use prost::Message;
 use rlshap_nn::model::{Background, ModelError, OnnxSource};
 use rlshap_nn::{Activation, ActorModel, ExternalNet, Layer, Mlp};
 use rlshap_shap::{
-    BackgroundSet, Explainer, ExactExplainer, KernelExplainer, Method, Model, Options, Precision,
+    BackgroundSet, ExactExplainer, Explainer, KernelExplainer, Method, Model, Options, Precision,
     ShapError,
 };
 use sha2::{Digest, Sha256};
@@ -149,9 +149,13 @@ pub fn from_onnx_bytes(bytes: &[u8], path: &Path) -> Result<ActorModel, String> 
         ));
     }
     for t in &g.initializer {
-        proto::tensor(t)
-            .map(|_| ())
-            .or_else(|e| if e.contains("data type") { Ok(()) } else { Err(e) })?;
+        proto::tensor(t).map(|_| ()).or_else(|e| {
+            if e.contains("data type") {
+                Ok(())
+            } else {
+                Err(e)
+            }
+        })?;
     }
 
     let digest: String = Sha256::digest(bytes)
@@ -201,11 +205,14 @@ pub fn from_onnx_bytes(bytes: &[u8], path: &Path) -> Result<ActorModel, String> 
                 .to_string(),
         );
     }
-    let background = meta.background.as_ref().map(|(states, weights)| Background {
-        n_features: m,
-        states: states.clone(),
-        weights: weights.clone(),
-    });
+    let background = meta
+        .background
+        .as_ref()
+        .map(|(states, weights)| Background {
+            n_features: m,
+            states: states.clone(),
+            weights: weights.clone(),
+        });
     let mut model = ActorModel {
         actor: Mlp { layers: vec![] },
         feature_names: meta.feature_names.clone(),
@@ -324,7 +331,9 @@ fn check_agreement(model: &ActorModel, net: &TractNet) -> Result<(), String> {
     let mut s: u64 = 0x9e37_79b9_7f4a_7c15;
     for r in 0..32 {
         for _ in 0..m {
-            s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            s = s
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
             let u = (s >> 11) as f64 / (1u64 << 53) as f64;
             rows.push(match r {
                 0 => 0.0,

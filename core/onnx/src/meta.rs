@@ -124,7 +124,10 @@ pub fn parse(
                     Value::String(v.clone())
                 } else {
                     serde_json::from_str(v).map_err(|e| {
-                        format!("metadata key '{k}' is not valid JSON ({}): {e}", example(key))
+                        format!(
+                            "metadata key '{k}' is not valid JSON ({}): {e}",
+                            example(key)
+                        )
                     })?
                 };
                 from_props.insert(key, val);
@@ -266,10 +269,7 @@ pub fn to_props(meta: &ActorMeta) -> Vec<(String, String)> {
         (key("feature_names"), json(&meta.feature_names)),
         (key("input_min"), json(&meta.input_min)),
         (key("input_max"), json(&meta.input_max)),
-        (
-            key("input_normalized"),
-            meta.input_normalized.to_string(),
-        ),
+        (key("input_normalized"), meta.input_normalized.to_string()),
     ];
     if let Some(u) = &meta.feature_units {
         out.push((key("feature_units"), json(u)));
@@ -304,7 +304,10 @@ mod tests {
 
     fn props(extra: &[(&str, &str)]) -> Vec<(String, String)> {
         let mut p = vec![
-            ("rlshap.feature_names", r#"["velocity","prev_acceleration"]"#),
+            (
+                "rlshap.feature_names",
+                r#"["velocity","prev_acceleration"]"#,
+            ),
             ("rlshap.input_min", "[0,-3]"),
             ("rlshap.input_max", "[37,3]"),
             ("rlshap.input_normalized", "true"),
@@ -339,14 +342,36 @@ mod tests {
             e.contains("'rlshap.input_normalized' is missing") && e.contains("a.onnx.json"),
             "{e}"
         );
-        let e = parse(&props(&[]).into_iter().map(|(k, v)| if k == "rlshap.input_max" { (k, "[37]".into()) } else { (k, v) }).collect::<Vec<_>>(), None, Path::new("a")).unwrap_err();
+        let e = parse(
+            &props(&[])
+                .into_iter()
+                .map(|(k, v)| {
+                    if k == "rlshap.input_max" {
+                        (k, "[37]".into())
+                    } else {
+                        (k, v)
+                    }
+                })
+                .collect::<Vec<_>>(),
+            None,
+            Path::new("a"),
+        )
+        .unwrap_err();
         assert!(e.contains("1/2") || e.contains("2/1"), "{e}");
         let side: serde_json::Map<String, Value> =
             serde_json::from_str(r#"{"input_normalized": false}"#).unwrap();
         let e = parse(&props(&[]), Some(&side), Path::new("a.onnx.json")).unwrap_err();
         assert!(e.contains("disagree"), "{e}");
-        let e = parse(&props(&[("rlshap.feature_name", "[]")]), None, Path::new("a")).unwrap_err();
-        assert!(e.contains("unknown metadata key 'rlshap.feature_name'"), "{e}");
+        let e = parse(
+            &props(&[("rlshap.feature_name", "[]")]),
+            None,
+            Path::new("a"),
+        )
+        .unwrap_err();
+        assert!(
+            e.contains("unknown metadata key 'rlshap.feature_name'"),
+            "{e}"
+        );
     }
 
     #[test]

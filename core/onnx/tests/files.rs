@@ -45,7 +45,10 @@ fn export_then_load_is_the_same_actor() {
     assert_eq!(onnx.input_max, native.input_max);
     assert_eq!(onnx.background, native.background);
     assert_eq!(onnx.model_id(), native.model_id());
-    assert_eq!(onnx.metadata.get("feature_units"), native.metadata.get("feature_units"));
+    assert_eq!(
+        onnx.metadata.get("feature_units"),
+        native.metadata.get("feature_units")
+    );
     // import back to safetensors: the same actor again.
     let back = dir.path().join("back.safetensors");
     rlshap_onnx::import(&path, &back).expect("import");
@@ -100,7 +103,10 @@ fn edited(dir: &Path, name: &str, f: impl FnOnce(&mut pb::ModelProto)) -> PathBu
 fn err_of(p: &Path) -> String {
     let e = rlshap_onnx::load_actor(p).expect_err("must be refused");
     let s = e.to_string();
-    assert!(s.starts_with(&p.display().to_string()), "names the file: {s}");
+    assert!(
+        s.starts_with(&p.display().to_string()),
+        "names the file: {s}"
+    );
     s
 }
 
@@ -162,10 +168,12 @@ fn corrupt_truncated_and_wrong_shaped_files_are_refused() {
     let p = edited(dir.path(), "external.onnx", |m| {
         let g = m.graph.as_mut().expect("graph");
         g.initializer[0].data_location = Some(1);
-        g.initializer[0].external_data.push(pb::StringStringEntryProto {
-            key: "location".into(),
-            value: "/etc/passwd".into(),
-        });
+        g.initializer[0]
+            .external_data
+            .push(pb::StringStringEntryProto {
+                key: "location".into(),
+                value: "/etc/passwd".into(),
+            });
     });
     let e = err_of(&p);
     assert!(e.contains("external file"), "{e}");
@@ -220,7 +228,11 @@ fn a_graph_that_is_not_dense_runs_through_tract_and_refuses_deep() {
     let raw: Vec<f64> = native.background.as_ref().expect("bg").states[5 * 7..6 * 7].to_vec();
     let a = native.act(&raw);
     let want = a / (1.0 + (-a).exp());
-    assert!((model.act(&raw) - want).abs() < 1e-5, "{} vs {want}", model.act(&raw));
+    assert!(
+        (model.act(&raw) - want).abs() < 1e-5,
+        "{} vs {want}",
+        model.act(&raw)
+    );
     let o = Options::default();
     let ex = rlshap_onnx::build_explainer(Method::Exact, &model, Precision::F32, &bg, &o)
         .expect("exact")
