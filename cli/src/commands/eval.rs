@@ -6,7 +6,6 @@ use anyhow::Result;
 use clap::Args;
 use rlshap_ddpg::eval::features_by_name;
 use rlshap_ddpg::{evaluate_random, evaluate_track, EvalReport};
-use rlshap_nn::ActorModel;
 use rlshap_sim::{Observation, Track};
 use std::path::PathBuf;
 

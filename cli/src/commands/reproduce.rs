@@ -268,9 +268,9 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         rlshap_onnx::build_explainer(Method::Deep, &model, Precision::F32, &bg, &opts)
             .map_err(|e| input(format!("{src}: {e}")))?
             .explain_many(&xs, true)
+            .map_err(input)
     })
-    .map_err(input)?
-    .map_err(input)?;
+    .map_err(input)??;
     let deep_s = t.elapsed().as_secs_f64();
     eprintln!(
         "deep: {} states in {deep_s:.2} s ({threads} threads)",
@@ -282,9 +282,9 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         rlshap_onnx::build_explainer(Method::Exact, &model, a.precision, &bg, &opts)
             .map_err(|e| input(format!("{src}: {e}")))?
             .explain_many(&xs, true)
+            .map_err(input)
     })
-    .map_err(input)?
-    .map_err(input)?;
+    .map_err(input)??;
     let exact_s = t.elapsed().as_secs_f64();
     let rows = 2f64.powi(varying as i32) * (bg.len() * log.len()) as f64;
     eprintln!(

@@ -25,8 +25,8 @@ pub struct Dense {
 impl Dense {
     fn diagonal(width: usize, scale: &[f64], shift: &[f64]) -> Dense {
         let mut weight = vec![0.0; width * width];
-        for i in 0..width {
-            weight[i * width + i] = scale[i];
+        for (i, s) in scale.iter().enumerate().take(width) {
+            weight[i * width + i] = *s;
         }
         Dense {
             n_in: width,
@@ -42,13 +42,13 @@ impl Dense {
         let (n_in, mid, n_out) = (self.n_in, self.n_out, next.n_out);
         let mut weight = vec![0.0; n_out * n_in];
         let mut bias = next.bias.clone();
-        for o in 0..n_out {
-            for k in 0..mid {
+        for (o, bo) in bias.iter_mut().enumerate() {
+            for (k, bk) in self.bias.iter().enumerate() {
                 let w = next.weight[o * mid + k];
                 if w == 0.0 {
                     continue;
                 }
-                bias[o] += w * self.bias[k];
+                *bo += w * bk;
                 for i in 0..n_in {
                     weight[o * n_in + i] += w * self.weight[k * n_in + i];
                 }

@@ -269,12 +269,15 @@ fn to_mlp(layers: &[chain::Dense], meta: &meta::ActorMeta) -> Result<(Mlp<f32>, 
     if !meta.input_normalized {
         // The graph takes raw = min + x·span: fold that into the first layer.
         let first = &mut layers[0];
-        for o in 0..first.n_out {
-            for i in 0..first.n_in {
-                let w = first.weight[o * first.n_in + i];
-                let span = meta.input_max[i] - meta.input_min[i];
-                first.bias[o] += w * meta.input_min[i];
-                first.weight[o * first.n_in + i] = w * span;
+        let n_in = first.n_in;
+        for (row, bias) in first
+            .weight
+            .chunks_exact_mut(n_in)
+            .zip(first.bias.iter_mut())
+        {
+            for ((w, lo), hi) in row.iter_mut().zip(&meta.input_min).zip(&meta.input_max) {
+                *bias += *w * lo;
+                *w *= hi - lo;
             }
         }
     }

@@ -158,8 +158,7 @@ fn corrupt_truncated_and_wrong_shaped_files_are_refused() {
     assert!(!e.is_empty(), "{e}");
     let p = edited(dir.path(), "twoout.onnx", |m| {
         let g = m.graph.as_mut().expect("graph");
-        let extra = g.output[0].clone();
-        let mut extra = extra;
+        let mut extra = g.output[0].clone();
         extra.name = "l1.a".into();
         g.output.push(extra);
     });
