@@ -38,7 +38,12 @@ def ort_actions(path, raw, normalized=True):
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     lo, hi = np.array(om.LO), np.array(om.HI)
     x = (raw - lo) / (hi - lo) if normalized else raw
-    y = sess.run(None, {sess.get_inputs()[0].name: x.astype(np.float32)})[0]
+    inp = sess.get_inputs()[0]
+    x = x.astype(np.float32)
+    if inp.shape[0] == 1:  # a fixed batch of one: row by row
+        y = np.concatenate([sess.run(None, {inp.name: r[None, :]})[0] for r in x])
+    else:
+        y = sess.run(None, {inp.name: x})[0]
     return np.clip(np.asarray(y, np.float64).reshape(len(raw)), -1, 1)
 
 
