@@ -13,8 +13,9 @@ use tracing_subscriber::util::SubscriberInitExt as _;
 use tracing_subscriber::Layer as _;
 
 /// Our crates at `info`, the DDS stack (RustDDS, ros2-client) at `warn`, so its real problems
-/// show.
-pub const DEFAULT_FILTER: &str = "info,rustdds=warn,ros2_client=warn";
+/// show; the ONNX runtime (tract, when an ONNX actor is loaded) at `warn` too (its `info` lines
+/// only name the CPU kernels it picked).
+pub const DEFAULT_FILTER: &str = "info,rustdds=warn,ros2_client=warn,tract_linalg=warn,tract_core=warn,tract_onnx=warn,tract_hir=warn";
 
 /// GUID prefixes (hex, as RustDDS prints them) of this process's own participants.
 static OWN_PARTICIPANTS: Mutex<Vec<String>> = Mutex::new(Vec::new());
