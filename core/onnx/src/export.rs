@@ -7,7 +7,7 @@
 use crate::meta::{self, ActorMeta};
 use crate::pb;
 use prost::Message;
-use rlshap_nn::model::{write_atomic, ModelError};
+use rlshap_nn::model::{write_atomic, ModelError, ModelProblem};
 use rlshap_nn::{Activation, ActorModel};
 use std::path::Path;
 
@@ -69,7 +69,7 @@ fn node(op: &str, name: &str, inputs: &[&str], output: &str) -> pb::NodeProto {
 
 /// The ONNX file's bytes for a dense actor.
 pub fn to_onnx_bytes(model: &ActorModel) -> Result<Vec<u8>, String> {
-    model.validate()?;
+    model.validate().map_err(|e| e.to_string())?;
     if let Some(g) = model.graph() {
         return Err(format!(
             "the actor is an ONNX graph that is not a chain of dense layers ({})",
@@ -181,12 +181,12 @@ pub fn to_onnx_bytes(model: &ActorModel) -> Result<Vec<u8>, String> {
 
 /// Writes `model` (dense layers) to `out` as ONNX, atomically.
 pub fn export(model: &ActorModel, out: &Path) -> Result<(), ModelError> {
-    let e = |p: String| ModelError {
+    let e = |p: ModelProblem| ModelError {
         path: out.to_path_buf(),
         problem: p,
     };
-    let bytes = to_onnx_bytes(model).map_err(e)?;
-    write_atomic(out, &bytes).map_err(e)
+    let bytes = to_onnx_bytes(model).map_err(|p| e(ModelProblem::Invalid(p)))?;
+    write_atomic(out, &bytes).map_err(|w| e(ModelProblem::Write(w)))
 }
 
 /// Reads a dense ONNX actor and writes it as an rlshap safetensors actor.
@@ -195,10 +195,10 @@ pub fn import(input: &Path, out: &Path) -> Result<ActorModel, ModelError> {
     if let Some(g) = model.graph() {
         return Err(ModelError {
             path: input.to_path_buf(),
-            problem: format!(
+            problem: ModelProblem::Invalid(format!(
                 "not a chain of dense layers ({}); only dense actors convert to safetensors",
                 g.not_dense()
-            ),
+            )),
         });
     }
     model.onnx = None;

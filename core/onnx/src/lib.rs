@@ -25,7 +25,7 @@ pub mod proto;
 use graph::{InputSpace, TractNet};
 use nalgebra::{DMatrix, DVector};
 use prost::Message;
-use rlshap_nn::model::{Background, ModelError, OnnxSource};
+use rlshap_nn::model::{Background, ModelError, ModelProblem, OnnxSource};
 use rlshap_nn::{Activation, ActorModel, ExternalNet, Layer, Mlp};
 use rlshap_shap::{
     BackgroundSet, ExactExplainer, Explainer, KernelExplainer, Method, Model, Options, Precision,
@@ -76,20 +76,24 @@ pub fn load_actor(path: &Path) -> Result<ActorModel, ModelError> {
 fn err(path: &Path, problem: impl Into<String>) -> ModelError {
     ModelError {
         path: path.to_path_buf(),
-        problem: problem.into(),
+        problem: ModelProblem::Invalid(problem.into()),
     }
 }
 
 /// Reads, validates and prepares an ONNX actor. Errors name the file and the problem.
 pub fn load_onnx(path: &Path) -> Result<ActorModel, ModelError> {
-    let md = std::fs::metadata(path).map_err(|e| err(path, e.to_string()))?;
+    let io = |e: std::io::Error| ModelError {
+        path: path.to_path_buf(),
+        problem: ModelProblem::Io(e),
+    };
+    let md = std::fs::metadata(path).map_err(io)?;
     if md.len() > MAX_FILE {
         return Err(err(
             path,
             format!("{} bytes, larger than the limit of {MAX_FILE}", md.len()),
         ));
     }
-    let bytes = std::fs::read(path).map_err(|e| err(path, e.to_string()))?;
+    let bytes = std::fs::read(path).map_err(io)?;
     from_onnx_bytes(&bytes, path).map_err(|p| err(path, p))
 }
 
@@ -250,7 +254,7 @@ pub fn from_onnx_bytes(bytes: &[u8], path: &Path) -> Result<ActorModel, String> 
             model.onnx = Some(source(Some(Arc::new(net))));
         }
     }
-    model.validate()?;
+    model.validate().map_err(|e| e.to_string())?;
     Ok(model)
 }
 

@@ -1,7 +1,7 @@
 //! Loading the actor: from a file, or the shipped actor embedded in the binaries.
 
 use anyhow::{anyhow, Result};
-use rlshap_nn::model::{ActorModel, ModelError};
+use rlshap_nn::model::{ActorModel, ModelError, ModelProblem};
 use std::path::Path;
 
 /// Name of the embedded default actor.
@@ -23,7 +23,7 @@ pub fn load(path: Option<&Path>) -> Result<ActorModel> {
             let m = rlshap_onnx::load_actor(p)?;
             crate::features::resolve(&m.feature_names).map_err(|e| ModelError {
                 path: p.to_path_buf(),
-                problem: e.to_string(),
+                problem: ModelProblem::Invalid(e.to_string()),
             })?;
             Ok(m)
         }
