@@ -108,7 +108,7 @@ fn bad_onnx_files_exit_2_naming_the_file_in_every_command() {
     let o = out.to_str().unwrap();
     for (file, needle) in bad_files() {
         let f = file.to_str().unwrap();
-        let commands: Vec<Vec<&str>> = vec![
+        let commands: [Vec<&str>; 5] = [
             vec!["explain", "--model", f, "--states", st],
             vec!["eval", f, "--preset", "paper"],
             vec!["reproduce-paper", "--model", f, "--out", o],

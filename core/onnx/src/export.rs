@@ -126,12 +126,12 @@ pub fn to_onnx_bytes(model: &ActorModel) -> Result<Vec<u8>, String> {
             cur = a;
         }
     }
-    let units = match model.metadata.get("feature_units") {
-        Some(s) => Some(serde_json::from_str::<Vec<String>>(s).map_err(|e| {
-            format!("metadata 'feature_units' is not a JSON array of strings: {e}")
-        })?),
-        None => None,
-    };
+    let units: Option<Vec<String>> = model
+        .metadata
+        .get("feature_units")
+        .map(|s| serde_json::from_str(s))
+        .transpose()
+        .map_err(|e| format!("metadata 'feature_units' is not a JSON array of strings: {e}"))?;
     let meta = ActorMeta {
         feature_names: model.feature_names.clone(),
         feature_units: units,
