@@ -161,7 +161,7 @@ pub fn extract(g: &pb::GraphProto, input: &str, width: usize) -> Result<Vec<Dens
                     ("Sub", _) => (vec![-1.0; cur_width], c),
                     ("Mul", _) => (c, vec![0.0; cur_width]),
                     ("Div", 0) => {
-                        if c.iter().any(|v| *v == 0.0) {
+                        if c.contains(&0.0) {
                             return Err(nd("divides by zero"));
                         }
                         (c.iter().map(|v| 1.0 / v).collect(), vec![0.0; cur_width])
