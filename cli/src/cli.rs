@@ -50,6 +50,10 @@ pub enum Command {
     ReproducePaper(crate::commands::reproduce::ReproduceArgs),
     /// DDS Security (SROS2): create keystores and enclaves, permissions from a policy file.
     Security(crate::commands::security::SecurityArgs),
+    /// Write an actor (safetensors) as an ONNX file for other tools.
+    ExportOnnx(crate::commands::onnx::ExportArgs),
+    /// Convert an ONNX actor made of dense layers into an rlshap safetensors actor.
+    ImportOnnx(crate::commands::onnx::ImportArgs),
 }
 
 impl Command {
@@ -70,6 +74,8 @@ impl Command {
             Command::MonitorValidate(_) => "monitor-validate",
             Command::ReproducePaper(_) => "reproduce-paper",
             Command::Security(_) => "security",
+            Command::ExportOnnx(_) => "export-onnx",
+            Command::ImportOnnx(_) => "import-onnx",
         }
     }
 }

@@ -127,7 +127,7 @@ fn live_and_replay_agree_event_for_event() {
     let text = std::fs::read_to_string(&log).unwrap();
     assert!(status.success(), "{text}");
     assert!(
-        text.contains("ERROR speeding_velocity_pushes_up fired"),
+        text.contains("rule speeding_velocity_pushes_up (error) fired"),
         "{text}"
     );
 

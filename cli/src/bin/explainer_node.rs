@@ -15,8 +15,11 @@ fn main() -> ExitCode {
                 "explainer_node: error: {}",
                 rlshap_node::logging::error_line(&e)
             );
-            // A missing or invalid security enclave is bad input.
-            if rlshap_node::security::is_security_error(&e) {
+            // A missing, corrupt or wrong-shaped model file, or a missing or invalid
+            // security enclave, is bad input.
+            if e.downcast_ref::<rlshap_nn::ModelError>().is_some()
+                || rlshap_node::security::is_security_error(&e)
+            {
                 ExitCode::from(2)
             } else {
                 ExitCode::FAILURE

@@ -15,8 +15,9 @@ fn main() -> ExitCode {
                 "monitor_node: error: {}",
                 rlshap_node::logging::error_line(&e)
             );
-            // A bad rules file or security enclave is bad input.
+            // A bad rules file, model file or security enclave is bad input.
             if e.downcast_ref::<rlshap_monitor::RuleError>().is_some()
+                || e.downcast_ref::<rlshap_nn::ModelError>().is_some()
                 || rlshap_node::security::is_security_error(&e)
             {
                 ExitCode::from(2)

@@ -17,7 +17,8 @@ pub use rlshap_shap::Precision;
 
 #[derive(Debug, Args)]
 pub struct ExplainArgs {
-    /// Actor model file (safetensors). Input bounds must be sane: |bound| ≤ 1e6 and
+    /// Actor model file: safetensors, or ONNX (`.onnx`, with the `rlshap.*` metadata or a
+    /// sidecar `FILE.onnx.json`; see core/onnx). Input bounds must be sane: |bound| ≤ 1e6 and
     /// max − min ≥ 1e-3 per feature.
     #[arg(long, value_name = "MODEL")]
     pub model: PathBuf,
@@ -107,8 +108,12 @@ fn normalized(model: &ActorModel, raw: &[f64]) -> Vec<f64> {
 pub fn run(a: ExplainArgs) -> Result<()> {
     // Check every input before computing anything (the flags' ranges are clap's).
     let method = a.method;
+<<<<<<< HEAD
     let reference = a.compare;
     let model = ActorModel::load(&a.model).map_err(input)?;
+=======
+    let model = rlshap_onnx::load_actor(&a.model).map_err(input)?;
+>>>>>>> onnx
     let m = model.n_inputs();
     if model.feature_names.len() != m {
         return Err(input(format!(
@@ -175,6 +180,7 @@ pub fn run(a: ExplainArgs) -> Result<()> {
         parallel_coalitions: n < threads,
     };
     let per_state = threads > 1 && n >= threads;
+<<<<<<< HEAD
     let amortized = if method == Method::Amortized || reference == Some(Method::Amortized) {
         let path = a
             .amortized
@@ -196,6 +202,17 @@ pub fn run(a: ExplainArgs) -> Result<()> {
         Ok((ex, start.elapsed().as_secs_f64()))
     };
     let (explanations, secs) = run_method(method)?;
+=======
+    let start = Instant::now();
+    let explanations: Vec<Explanation> = rlshap_shap::with_threads(Some(threads), || {
+        rlshap_onnx::build_explainer(method, &model, a.precision, &bg, &opts)
+            .map_err(|e| input(format!("{}: {e}", a.model.display())))?
+            .explain_many(&xs, per_state)
+            .map_err(input)
+    })
+    .map_err(input)??;
+    let secs = start.elapsed().as_secs_f64();
+>>>>>>> onnx
 
     let csv = to_csv(&model.feature_names, &states, &explanations);
     if let Some((row, col, v)) = crate::io::first_non_finite(&csv) {

@@ -23,8 +23,13 @@ pub fn background(model: &ActorModel, csv: Option<&Path>) -> Result<BackgroundSe
         None => match &model.background {
             Some(b) if !b.is_empty() => (b.states.clone(), b.weights.clone()),
             _ => bail!(
-                "the model {} stores no background set: pass a background CSV",
-                model.model_id()
+                "the model {} stores no background set: pass a background CSV{}",
+                source(model),
+                if model.onnx.is_some() {
+                    " (or add 'rlshap.background_states' to the ONNX metadata or its sidecar)"
+                } else {
+                    ""
+                }
             ),
         },
     };
@@ -34,6 +39,14 @@ pub fn background(model: &ActorModel, csv: Option<&Path>) -> Result<BackgroundSe
         model.normalize(r, n);
     }
     BackgroundSet::new(m, norm, weights).map_err(|e| anyhow!("background: {e}"))
+}
+
+/// How the model is named in messages: its ONNX file, or its id.
+fn source(model: &ActorModel) -> String {
+    match &model.onnx {
+        Some(o) => o.file.display().to_string(),
+        None => model.model_id(),
+    }
 }
 
 /// CSV column names of the model inputs: the feature name, or the simulator's reference-CSV
@@ -67,6 +80,6 @@ pub fn build(
         seed: 0,
         parallel_coalitions: parallel,
     };
-    rlshap_shap::build_actor_explainer(method, &model.actor, precision, bg, &opts)
-        .map_err(|e| anyhow!("{} explainer: {e}", method.name()))
+    rlshap_onnx::build_explainer(method, model, precision, bg, &opts)
+        .map_err(|e| anyhow!("{} explainer of {}: {e}", method.name(), source(model)))
 }
