@@ -108,12 +108,8 @@ fn normalized(model: &ActorModel, raw: &[f64]) -> Vec<f64> {
 pub fn run(a: ExplainArgs) -> Result<()> {
     // Check every input before computing anything (the flags' ranges are clap's).
     let method = a.method;
-<<<<<<< HEAD
     let reference = a.compare;
-    let model = ActorModel::load(&a.model).map_err(input)?;
-=======
     let model = rlshap_onnx::load_actor(&a.model).map_err(input)?;
->>>>>>> onnx
     let m = model.n_inputs();
     if model.feature_names.len() != m {
         return Err(input(format!(
@@ -180,7 +176,6 @@ pub fn run(a: ExplainArgs) -> Result<()> {
         parallel_coalitions: n < threads,
     };
     let per_state = threads > 1 && n >= threads;
-<<<<<<< HEAD
     let amortized = if method == Method::Amortized || reference == Some(Method::Amortized) {
         let path = a
             .amortized
@@ -190,10 +185,16 @@ pub fn run(a: ExplainArgs) -> Result<()> {
     } else {
         None
     };
+    // Amortized: its trained file over the actor's dense layers; every other method through
+    // rlshap-onnx, which also explains ONNX graphs that are not dense chains.
     let run_method = |method: Method| -> Result<(Vec<Explanation>, f64)> {
-        let explainer =
+        let explainer = if method == Method::Amortized {
             build_explainer(method, &model, a.precision, &bg, &opts, amortized.as_ref())
-                .map_err(|e| input(format!("{}: {e}", a.model.display())))?;
+        } else {
+            rlshap_onnx::build_explainer(method, &model, a.precision, &bg, &opts)
+                .map_err(|e| e.to_string())
+        }
+        .map_err(|e| input(format!("{}: {e}", a.model.display())))?;
         let start = Instant::now();
         let ex =
             rlshap_shap::with_threads(Some(threads), || explainer.explain_many(&xs, per_state))
@@ -202,17 +203,6 @@ pub fn run(a: ExplainArgs) -> Result<()> {
         Ok((ex, start.elapsed().as_secs_f64()))
     };
     let (explanations, secs) = run_method(method)?;
-=======
-    let start = Instant::now();
-    let explanations: Vec<Explanation> = rlshap_shap::with_threads(Some(threads), || {
-        rlshap_onnx::build_explainer(method, &model, a.precision, &bg, &opts)
-            .map_err(|e| input(format!("{}: {e}", a.model.display())))?
-            .explain_many(&xs, per_state)
-            .map_err(input)
-    })
-    .map_err(input)??;
-    let secs = start.elapsed().as_secs_f64();
->>>>>>> onnx
 
     let csv = to_csv(&model.feature_names, &states, &explanations);
     if let Some((row, col, v)) = crate::io::first_non_finite(&csv) {
