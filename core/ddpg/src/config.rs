@@ -154,7 +154,7 @@ impl Default for TrainConfig {
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("{0}")]
-    Parse(String),
+    Parse(#[source] toml::de::Error),
     #[error("invalid value: {0}")]
     Invalid(String),
 }
@@ -162,7 +162,7 @@ pub enum ConfigError {
 impl Config {
     /// Parses TOML text (unknown keys are errors) and checks the values.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
-        let c: Config = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        let c: Config = toml::from_str(text).map_err(ConfigError::Parse)?;
         c.validate()?;
         Ok(c)
     }

@@ -22,9 +22,7 @@ pub(crate) fn ensure() -> Result<(), PlotError> {
     if ok {
         Ok(())
     } else {
-        Err(PlotError::Draw(
-            "the embedded DejaVu Sans font did not load".into(),
-        ))
+        Err(PlotError::Font)
     }
 }
 
@@ -33,5 +31,5 @@ pub(crate) fn font_ref() -> Result<ab_glyph::FontRef<'static>, PlotError> {
     static FONT: OnceLock<Option<ab_glyph::FontRef<'static>>> = OnceLock::new();
     FONT.get_or_init(|| ab_glyph::FontRef::try_from_slice(dejavu::sans::regular()).ok())
         .clone()
-        .ok_or_else(|| PlotError::Draw("the embedded DejaVu Sans font did not load".into()))
+        .ok_or(PlotError::Font)
 }

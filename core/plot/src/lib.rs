@@ -210,8 +210,8 @@ impl Figure {
     /// Writes the figure to `path` through a temporary file in the same folder (atomic).
     pub fn save(&self, path: &Path) -> Result<(), PlotError> {
         let io = |e: std::io::Error| PlotError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
+            path: path.to_path_buf(),
+            source: Cause::new(e),
         };
         let name = path
             .file_name()
@@ -257,9 +257,61 @@ pub enum PlotError {
     #[error("state index {index} is out of range (the route has {len} steps)")]
     BadIndex { index: usize, len: usize },
     #[error("drawing failed: {0}")]
-    Draw(String),
-    #[error("{path}: {message}")]
-    Io { path: String, message: String },
+    Draw(#[source] Cause),
+    #[error("drawing failed: the embedded DejaVu Sans font did not load")]
+    Font,
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: Cause,
+    },
     #[error("PNG: {0}")]
-    Png(String),
+    Png(#[source] Cause),
+    #[error("PNG: unsupported colour type {0}")]
+    PngColour(String),
+}
+
+/// The error a [`PlotError`] wraps (I/O, PNG codec, drawing backend), shared so that the
+/// error stays comparable (`PartialEq`): two causes are equal when their messages are.
+#[derive(Debug, Clone)]
+pub struct Cause(std::sync::Arc<dyn std::error::Error + Send + Sync>);
+
+impl Cause {
+    pub fn new(e: impl std::error::Error + Send + Sync + 'static) -> Cause {
+        Cause(std::sync::Arc::new(e))
+    }
+
+    /// A cause known only by its message (a drawing backend's error, generic over the
+    /// backend).
+    pub fn message(m: String) -> Cause {
+        Cause::new(Message(m))
+    }
+
+    /// The wrapped error (downcast it to match on its type).
+    pub fn get(&self) -> &(dyn std::error::Error + Send + Sync + 'static) {
+        &*self.0
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct Message(String);
+
+impl PartialEq for Cause {
+    fn eq(&self, other: &Cause) -> bool {
+        self.0.to_string() == other.0.to_string()
+    }
+}
+
+impl std::fmt::Display for Cause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for Cause {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
 }

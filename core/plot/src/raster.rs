@@ -13,7 +13,7 @@ pub struct Raster {
 impl Raster {
     /// Decodes an 8-bit RGB or RGBA PNG (alpha is dropped).
     pub fn decode_png(bytes: &[u8]) -> Result<Raster, PlotError> {
-        let e = |e: png::DecodingError| PlotError::Png(e.to_string());
+        let e = |e: png::DecodingError| PlotError::Png(crate::Cause::new(e));
         let mut dec = png::Decoder::new(bytes);
         dec.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
         let mut reader = dec.read_info().map_err(e)?;
@@ -22,7 +22,7 @@ impl Raster {
         let channels = match info.color_type {
             png::ColorType::Rgb => 3,
             png::ColorType::Rgba => 4,
-            other => return Err(PlotError::Png(format!("unsupported colour type {other:?}"))),
+            other => return Err(PlotError::PngColour(format!("{other:?}"))),
         };
         let rgb = buf[..info.buffer_size()]
             .chunks_exact(channels)

@@ -15,7 +15,7 @@ use crate::colormap::{self, bucket, bucket_colour, colormap, Rgb};
 use crate::font::{self, FAMILY};
 use crate::route::FeatureInfo;
 use crate::{
-    Alarm, Figure, Format, Panel, PanelKind, PixelRect, PlotError, RenderOptions, Route,
+    Alarm, Cause, Figure, Format, Panel, PanelKind, PixelRect, PlotError, RenderOptions, Route,
     StepExplanation, XAxis,
 };
 use plotters::coord::types::RangedCoordf64;
@@ -57,8 +57,9 @@ const TITLE_SIZE: f64 = 21.0;
 const PANEL_TITLE_SIZE: f64 = 15.0;
 const LABEL_SIZE: f64 = 13.0;
 
+/// A drawing backend's error (generic over the backend, so kept as its message).
 fn draw_err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> PlotError {
-    PlotError::Draw(e.to_string())
+    PlotError::Draw(Cause::message(e.to_string()))
 }
 
 fn rgb(c: Rgb) -> RGBColor {
@@ -117,7 +118,7 @@ fn render(d: &impl Draw, format: Format) -> Result<Figure, PlotError> {
 }
 
 fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, PlotError> {
-    let e = |e: png::EncodingError| PlotError::Png(e.to_string());
+    let e = |e: png::EncodingError| PlotError::Png(Cause::new(e));
     let mut out = Vec::with_capacity(rgb.len() / 8);
     {
         let mut enc = png::Encoder::new(&mut out, w, h);
