@@ -62,7 +62,7 @@ pub fn replay(a: &MonitorArgs) -> Result<Replay> {
         path_str(&a.model).as_deref(),
         path_str(&a.background).as_deref(),
     )
-    .map_err(|e| input(format!("{e:#}")))?;
+    .map_err(|e| input(rlshap_node::logging::error_line(&e)))?;
     let rules_file = rules.file.clone();
     let mut core = MonitorCore::new(rules, bg);
     let bag = Bag::open(&a.bag).map_err(input)?;

@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rlshap_ddpg::{curve_csv, Config, CurvePoint, Event, Trainer};
+use rlshap_plot::{render_learning_curve, LearningPoint};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -149,9 +150,10 @@ pub fn run(a: TrainArgs) -> Result<()> {
                     point.eval_mean_return,
                     t.best.as_ref().map_or(f64::NAN, |b| b.eval_mean_return)
                 ));
-                write_curve(&t.curve, &csv_path, &png_path).map_err(|e| format!("{e:#}"))?;
+                write_curve(&t.curve, &csv_path, &png_path)
+                    .map_err(|e| rlshap_node::logging::error_line(&e))?;
                 if best || t.step == t.cfg.train.total_steps {
-                    export(t, &name, &out).map_err(|e| format!("{e:#}"))?;
+                    export(t, &name, &out).map_err(|e| rlshap_node::logging::error_line(&e))?;
                 }
             }
             Event::Checkpoint { path, step } => {
@@ -203,91 +205,18 @@ fn export(t: &Trainer, name: &str, out: &Path) -> Result<()> {
 
 fn write_curve(curve: &[CurvePoint], csv: &Path, png: &Path) -> Result<()> {
     write_atomic(csv, curve_csv(curve).as_bytes())?;
-    plot_curve(curve, png).with_context(|| format!("plotting {}", png.display()))
-}
-
-/// The evaluation return (blue) and the mean training-episode return (light blue) against
-/// training steps, with the original project's best SAC agent (−116.7) as a dashed red line.
-/// Text uses the DejaVu font embedded from the `dejavu` crate (no system fonts). The y axis
-/// shows [−500, 0] (lower values are drawn at the bottom edge) so the late curve stays readable.
-pub fn plot_curve(curve: &[CurvePoint], png: &Path) -> Result<()> {
-    use plotters::prelude::*;
-    use std::sync::Once;
-    static FONT: Once = Once::new();
-    FONT.call_once(|| {
-        // Cannot fail for the bundled font; if it did, text would be skipped by plotters.
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            dejavu::sans::regular(),
-        );
-    });
-    if curve.is_empty() {
-        return Ok(());
-    }
-    let e = |e: &dyn std::fmt::Debug| anyhow::anyhow!("{e:?}");
-    let (w, h) = (1000u32, 560u32);
-    // Rendered to a temporary PNG next to the target, then renamed (atomic).
-    let tmp = png.with_file_name(format!(".curve.tmp{}.png", std::process::id()));
+    let points: Vec<LearningPoint> = curve
+        .iter()
+        .map(|p| LearningPoint {
+            step: p.step,
+            eval_mean_return: p.eval_mean_return,
+            train_return_mean: p.train_return_mean,
+        })
+        .collect();
+    if let Some(fig) =
+        render_learning_curve(&points).with_context(|| format!("plotting {}", png.display()))?
     {
-        let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|x| e(&x))?;
-        let x_max = curve.iter().map(|p| p.step).max().unwrap_or(1).max(1) as f64 / 1e6;
-        let y_min = -500.0;
-        let mut chart = ChartBuilder::on(&root)
-            .caption("DDPG on LongiControl: learning curve", ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..x_max, y_min..0.0)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("training steps [million]")
-            .y_desc("return")
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(|x| e(&x))?;
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(0.0, -116.7), (x_max, -116.7)],
-                8,
-                6,
-                RED.stroke_width(1),
-            ))
-            .map_err(|x| e(&x))?
-            .label("original best (SAC, 2.43 M steps): -116.7")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-        let train: Vec<(f64, f64)> = curve
-            .iter()
-            .filter_map(|p| {
-                p.train_return_mean
-                    .map(|r| (p.step as f64 / 1e6, r.max(y_min)))
-            })
-            .collect();
-        let light = RGBColor(150, 150, 230);
-        chart
-            .draw_series(LineSeries::new(train, light))
-            .map_err(|x| e(&x))?
-            .label("training episodes (with noise), mean of last 10")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], light));
-        let pts: Vec<(f64, f64)> = curve
-            .iter()
-            .map(|p| (p.step as f64 / 1e6, p.eval_mean_return.max(y_min)))
-            .collect();
-        chart
-            .draw_series(LineSeries::new(pts, BLUE.stroke_width(2)))
-            .map_err(|x| e(&x))?
-            .label("evaluation, deterministic actor")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(180, 180, 180))
-            .draw()
-            .map_err(|x| e(&x))?;
-        root.present().map_err(|x| e(&x))?;
+        fig.save(png)?;
     }
-    std::fs::rename(&tmp, png).with_context(|| format!("renaming {}", tmp.display()))
+    Ok(())
 }

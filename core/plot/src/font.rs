@@ -33,3 +33,23 @@ pub(crate) fn font_ref() -> Result<ab_glyph::FontRef<'static>, PlotError> {
         .clone()
         .ok_or(PlotError::Font)
 }
+
+/// Registers the font also as `sans-serif`, the family plotters' default label, mesh and
+/// legend styles ask for (the learning curve draws through plotters' own text).
+pub(crate) fn ensure_sans_serif() -> Result<(), PlotError> {
+    ensure()?;
+    static DONE: OnceLock<bool> = OnceLock::new();
+    let ok = *DONE.get_or_init(|| {
+        plotters::style::register_font(
+            "sans-serif",
+            plotters::style::FontStyle::Normal,
+            dejavu::sans::regular(),
+        )
+        .is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(PlotError::Font)
+    }
+}

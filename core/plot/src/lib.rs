@@ -44,6 +44,7 @@
 mod backend;
 pub mod colormap;
 mod font;
+mod learning;
 pub mod raster;
 mod render;
 mod route;
@@ -51,6 +52,7 @@ pub mod summary;
 pub mod synthetic;
 
 pub use colormap::{colormap, Rgb};
+pub use learning::{render_learning_curve, LearningPoint};
 pub use render::{
     render_breakdown, render_course, render_rl_shap, render_rl_shap_marked, BASE_LINE,
 };

@@ -447,3 +447,23 @@ fn bad_input_is_an_error_not_a_panic() {
     render_breakdown(&one, 0, Format::Png).unwrap();
     assert_eq!(one.select(StateSelector::At(0.0)), Ok(0));
 }
+
+/// The learning curve draws its text through plotters' default families (`sans-serif`), which
+/// the other figures never register: it must render on its own.
+#[test]
+fn learning_curve_renders() {
+    use rlshap_plot::{render_learning_curve, LearningPoint};
+    assert!(render_learning_curve(&[]).unwrap().is_none());
+    let pts: Vec<LearningPoint> = (0..20u64)
+        .map(|i| LearningPoint {
+            step: i * 25_000,
+            eval_mean_return: -1000.0 / (1.0 + i as f64) - 110.0,
+            train_return_mean: (i > 0).then(|| -800.0 / i as f64 - 150.0),
+        })
+        .collect();
+    let fig = render_learning_curve(&pts).unwrap().unwrap();
+    let r = Raster::decode_png(&fig.bytes).unwrap();
+    assert_eq!((r.width, r.height), (1000, 560));
+    let dark = r.rgb.chunks_exact(3).filter(|p| p.iter().all(|&c| c < 100)).count();
+    assert!(dark > 500, "text and axes drawn: {dark} dark pixels");
+}

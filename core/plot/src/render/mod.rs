@@ -58,7 +58,9 @@ const PANEL_TITLE_SIZE: f64 = 15.0;
 const LABEL_SIZE: f64 = 13.0;
 
 /// A drawing backend's error (generic over the backend, so kept as its message).
-fn draw_err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> PlotError {
+pub(crate) fn draw_err<E: std::error::Error + Send + Sync>(
+    e: DrawingAreaErrorKind<E>,
+) -> PlotError {
     PlotError::Draw(Cause::message(e.to_string()))
 }
 
@@ -117,7 +119,7 @@ fn render(d: &impl Draw, format: Format) -> Result<Figure, PlotError> {
     })
 }
 
-fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, PlotError> {
+pub(crate) fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, PlotError> {
     let e = |e: png::EncodingError| PlotError::Png(Cause::new(e));
     let mut out = Vec::with_capacity(rgb.len() / 8);
     {
