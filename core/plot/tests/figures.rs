@@ -464,6 +464,10 @@ fn learning_curve_renders() {
     let fig = render_learning_curve(&pts).unwrap().unwrap();
     let r = Raster::decode_png(&fig.bytes).unwrap();
     assert_eq!((r.width, r.height), (1000, 560));
-    let dark = r.rgb.chunks_exact(3).filter(|p| p.iter().all(|&c| c < 100)).count();
+    let dark = r
+        .rgb
+        .chunks_exact(3)
+        .filter(|p| p.iter().all(|&c| c < 100))
+        .count();
     assert!(dark > 500, "text and axes drawn: {dark} dark pixels");
 }
