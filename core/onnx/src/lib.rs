@@ -428,6 +428,12 @@ pub fn build_explainer(
                     .with_parallel(opts.parallel_coalitions),
             )
         }
+        Method::Amortized => {
+            return Err(ShapError::BadNetwork(format!(
+                "is an ONNX graph that is not a chain of dense layers ({}); the amortized explainer is trained over dense layers; use --method exact or kernel",
+                g.not_dense()
+            )))
+        }
         Method::Deep => {
             return Err(ShapError::BadNetwork(format!(
                 "is an ONNX graph that is not a chain of dense layers ({}); DeepSHAP needs Gemm or MatMul + Add layers with Relu/Tanh (and an elementwise Mul/Add scaling); use --method exact or kernel",

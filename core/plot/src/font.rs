@@ -22,9 +22,7 @@ pub(crate) fn ensure() -> Result<(), PlotError> {
     if ok {
         Ok(())
     } else {
-        Err(PlotError::Draw(
-            "the embedded DejaVu Sans font did not load".into(),
-        ))
+        Err(PlotError::Font)
     }
 }
 
@@ -33,5 +31,25 @@ pub(crate) fn font_ref() -> Result<ab_glyph::FontRef<'static>, PlotError> {
     static FONT: OnceLock<Option<ab_glyph::FontRef<'static>>> = OnceLock::new();
     FONT.get_or_init(|| ab_glyph::FontRef::try_from_slice(dejavu::sans::regular()).ok())
         .clone()
-        .ok_or_else(|| PlotError::Draw("the embedded DejaVu Sans font did not load".into()))
+        .ok_or(PlotError::Font)
+}
+
+/// Registers the font also as `sans-serif`, the family plotters' default label, mesh and
+/// legend styles ask for (the learning curve draws through plotters' own text).
+pub(crate) fn ensure_sans_serif() -> Result<(), PlotError> {
+    ensure()?;
+    static DONE: OnceLock<bool> = OnceLock::new();
+    let ok = *DONE.get_or_init(|| {
+        plotters::style::register_font(
+            "sans-serif",
+            plotters::style::FontStyle::Normal,
+            dejavu::sans::regular(),
+        )
+        .is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(PlotError::Font)
+    }
 }
