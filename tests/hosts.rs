@@ -236,11 +236,14 @@ impl Drop for Proc {
     }
 }
 
+/// The explainer's method: exact in the full bar; else the amortized explainer, as fast as
+/// DeepSHAP but faithful (DeepSHAP on the shipped actor cancels, and explainer_node rightly
+/// warns about it).
 fn method() -> &'static str {
     if std::env::var("RLSHAP_HOSTS_FULL").is_ok_and(|v| v == "1") {
         "exact"
     } else {
-        "deep"
+        "amortized"
     }
 }
 
@@ -500,9 +503,9 @@ fn lockstep_across_two_hosts_over_multicast_records_every_step_once() {
         "{ex_log}"
     );
     assert!(sim_log.contains("commands ignored 0,"), "{sim_log}");
-    // (ros2-client's own ERROR lines about /clock's type and an early graph query are known
-    // and not about the network; our nodes warn about nothing.)
+    // Our nodes warn about nothing, and neither does the DDS stack.
     assert!(!logs.contains(" WARN "), "{logs}");
+    assert!(!logs.contains(" ERROR "), "{logs}");
 }
 
 #[test]
