@@ -49,7 +49,11 @@ fn export_import_round_trip_and_same_results() {
     let eval = |m: &Path| {
         let o = rlshap(&["eval", m.to_str().unwrap(), "--preset", "paper", "--json"]);
         assert!(o.status.success(), "{}", stderr(&o));
-        stdout(&o).lines().last().unwrap().to_string()
+        let mut v: serde_json::Value =
+            serde_json::from_str(stdout(&o).lines().last().unwrap()).unwrap();
+        // The report names the file it was given; everything else must agree.
+        v.as_object_mut().unwrap().remove("model");
+        v
     };
     assert_eq!(eval(&shipped()), eval(&onnx));
 
@@ -57,9 +61,14 @@ fn export_import_round_trip_and_same_results() {
     let states = repo("models/paper_route_states.csv");
     let cut = dir.path().join("states.csv");
     let text = std::fs::read_to_string(&states).unwrap();
-    let head: Vec<&str> = text.lines().take(6).collect();
+    // The paper route's states have 8 columns (the paper's actor also reads energy_factor);
+    // the shipped actor's are the first 7.
+    let head: Vec<String> = text
+        .lines()
+        .take(6)
+        .map(|l| l.split(',').take(7).collect::<Vec<_>>().join(","))
+        .collect();
     std::fs::write(&cut, head.join("\n") + "\n").unwrap();
-    // The paper route's states have 8 columns; the shipped actor reads its 7 by name.
     for method in ["exact", "kernel", "deep", "baseline"] {
         let run = |m: &Path| {
             let o = rlshap(&[
