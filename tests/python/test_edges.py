@@ -193,7 +193,7 @@ def test_explainer_node_explains_only_plausible_states_and_says_when_outside_tra
     w_cmd = DataWriter(dp, Topic(dp, "rt/longicontrol/acceleration_command", AccelerationCommand, qos=QOS), qos=QOS)
     expl = DataReader(dp, Topic(dp, "rt/longicontrol/explanation", Explanation, qos=QOS), qos=QOS)
     diags = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray, qos=QOS), qos=QOS)
-    node = subprocess.Popen([str(TARGET / "explainer_node"), "--method", "deep"], env=env(domain),
+    node = subprocess.Popen([str(TARGET / "explainer_node"), "--method", "amortized"], env=env(domain),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     got, notes = [], []
     cases = CASES + [("NaN command", {}, {}, ("fallback", "action", float("nan"))),
