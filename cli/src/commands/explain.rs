@@ -4,7 +4,7 @@ use crate::error::input;
 use crate::io::{read, write_atomic};
 use anyhow::{Context, Result};
 use clap::Args;
-use rlshap_fidelity::{build_explainer, compare, AmortizedModel};
+use rlshap_fidelity::{build_amortized, compare, AmortizedModel};
 use rlshap_nn::model::ActorModel;
 use rlshap_shap::states::{parse_states_csv, FeatureColumn, StatesTable};
 use rlshap_shap::{BackgroundSet, Explanation, Method, Options};
@@ -188,8 +188,8 @@ pub fn run(a: ExplainArgs) -> Result<()> {
     // Amortized: its trained file over the actor's dense layers; every other method through
     // rlshap-onnx, which also explains ONNX graphs that are not dense chains.
     let run_method = |method: Method| -> Result<(Vec<Explanation>, f64)> {
-        let explainer = if method == Method::Amortized {
-            build_explainer(method, &model, a.precision, &bg, &opts, amortized.as_ref())
+        let explainer = if let (Method::Amortized, Some(am)) = (method, &amortized) {
+            build_amortized(&model, a.precision, &bg, am)
         } else {
             rlshap_onnx::build_explainer(method, &model, a.precision, &bg, &opts)
                 .map_err(|e| e.to_string())

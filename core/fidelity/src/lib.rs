@@ -19,7 +19,7 @@ pub use compare::{compare, FeatureFidelity, Fidelity, WorstState};
 pub use train::{TrainConfig, TrainReport};
 
 use rlshap_nn::ActorModel;
-use rlshap_shap::{BackgroundSet, Explainer, Method, Options, Precision};
+use rlshap_shap::{BackgroundSet, Explainer, Precision};
 use std::path::{Path, PathBuf};
 
 /// The amortized explainer's file of an actor file: beside it, `<stem>.amortized.safetensors`.
@@ -30,24 +30,15 @@ pub fn amortized_path(model: &Path) -> PathBuf {
     model.with_file_name(format!("{stem}.amortized.safetensors"))
 }
 
-/// An explainer of `model`'s actor for any method: the built-in ones as
-/// [`rlshap_shap::build_actor_explainer`] builds them, [`Method::Amortized`] from `amortized`
-/// (exact outside its trust region).
-pub fn build_explainer(
-    method: Method,
+/// The amortized explainer of `model`'s actor from its trained file `am` (exact outside its
+/// trust region). Every other method is built by `rlshap_onnx::build_explainer`.
+pub fn build_amortized(
     model: &ActorModel,
     precision: Precision,
     bg: &BackgroundSet,
-    opts: &Options,
-    amortized: Option<&AmortizedModel>,
+    am: &AmortizedModel,
 ) -> Result<Box<dyn Explainer + Send>, String> {
-    if method != Method::Amortized {
-        return rlshap_shap::build_actor_explainer(method, &model.actor, precision, bg, opts)
-            .map_err(|e| e.to_string());
-    }
-    let am = amortized
-        .ok_or("the amortized method needs its trained file (built by `rlshap amortize`)")?
-        .clone();
+    let am = am.clone();
     let id = model.model_id();
     Ok(match precision {
         Precision::F32 => Box::new(AmortizedExplainer::new(&model.actor, &id, bg, am, true)?),

@@ -107,15 +107,8 @@ pub fn run(args: Args, shutdown: Shutdown) -> Result<()> {
         None
     };
     let serial = match &amortized {
-        Some(am) => rlshap_fidelity::build_explainer(
-            args.method,
-            &model,
-            args.precision,
-            &bg,
-            &rlshap_shap::Options::default(),
-            Some(am),
-        )
-        .map_err(|e| anyhow::anyhow!("amortized explainer: {e}"))?,
+        Some(am) => rlshap_fidelity::build_amortized(&model, args.precision, &bg, am)
+            .map_err(|e| anyhow::anyhow!("amortized explainer: {e}"))?,
         None => build(
             args.method,
             &model,
